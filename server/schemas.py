@@ -26,7 +26,7 @@ from pydantic import (
 from controller.gait import GAIT_RANGES, GaitParameters
 from controller.parameters import StrictParameters, ValidRange, problems
 from controller.settings import CONTROL_RANGES, ControllerSettings
-from sessions.trial import SCENARIOS, TRIAL_RANGES
+from sessions.trial import SCENARIOS, TRIAL_RANGES, known_scenario
 from sim.body import HEIGHT_RANGE_M, MASS_RANGE_KG
 from sim.patient import PROFILES
 
@@ -218,11 +218,7 @@ class TrialCreate(StrictParameters):
     @field_validator("scenario")
     @classmethod
     def _known_scenario(cls, value: str) -> str:
-        if value not in SCENARIOS:
-            raise ValueError(
-                f"scenario must be one of {', '.join(sorted(SCENARIOS))} (got {value!r})"
-            )
-        return value
+        return known_scenario(value)
 
     @model_validator(mode="after")
     def _gait_rules(self) -> TrialCreate:
@@ -319,11 +315,20 @@ class RangePublic(BaseModel):
     default: float | None
 
 
+class PresetPublic(BaseModel):
+    """A named gait the browser offers: the therapist's seven controls."""
+
+    label: str
+    values: dict[str, float]
+
+
 class ParametersPublic(BaseModel):
-    """Every range the browser shows, from the same tables the server enforces."""
+    """Every range the browser shows, from the same tables the server enforces, and the gait
+    presets, from the same constants the simulation and the tests use."""
 
     gait: dict[str, RangePublic]
     control: dict[str, RangePublic]
     patient: dict[str, RangePublic]
     scenarios: list[str]
     statuses: list[str]
+    presets: dict[str, PresetPublic]

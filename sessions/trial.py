@@ -190,9 +190,7 @@ class TrialConfig(StrictParameters):
     @field_validator("scenario")
     @classmethod
     def _known_scenario(cls, value: str) -> str:
-        if value not in SCENARIOS:
-            raise ValueError(f"scenario must be one of {', '.join(SCENARIOS)} (got {value!r})")
-        return value
+        return known_scenario(value)
 
     @model_validator(mode="after")
     def _one_plant_model(self) -> TrialConfig:
@@ -288,6 +286,13 @@ SCENARIOS: dict[str, Callable[[TrialConfig, BodyModel, float], ScenarioRun]] = {
     "stand": _stand,
     "walk": _walk,
 }
+
+
+def known_scenario(value: str) -> str:
+    """``value`` if it names a scenario, else a ValueError listing them (sorted)."""
+    if value not in SCENARIOS:
+        raise ValueError(f"scenario must be one of {', '.join(sorted(SCENARIOS))} (got {value!r})")
+    return value
 
 
 @dataclass(frozen=True)

@@ -8,8 +8,8 @@ from pathlib import Path
 
 from fastapi.testclient import TestClient
 
-from controller.gait import GAIT_RANGES, GaitParameters
-from controller.settings import CONTROL_RANGES
+from controller.gait import GAIT_RANGES, SLOW_REHABILITATION_GAIT, GaitParameters
+from controller.settings import CONTROL_RANGES, ControllerSettings
 from server.app import create_app, router_modules
 from server.schemas import PATIENT_RANGES
 from tests.server.conftest import BASE_URL, FakeClock, Server
@@ -55,3 +55,10 @@ def test_parameters_are_the_tables_the_server_enforces(server: Server) -> None:
     assert table["patient"]["height_m"]["minimum"] == PATIENT_RANGES["height_m"].low
     assert "stand" in table["scenarios"]
     assert table["statuses"] == ["queued", "running", "done", "failed", "cancelled", "interrupted"]
+    slow = table["presets"]["slow"]["values"]
+    assert slow["step_length_m"] == SLOW_REHABILITATION_GAIT.step_length_m
+    assert slow["t_step_s"] == SLOW_REHABILITATION_GAIT.t_step_s
+    assert slow["knee_weight"] == ControllerSettings().knee_weight
+    assert table["presets"]["patent"]["values"]["step_length_m"] == GaitParameters().step_length_m
+    assert "strides" not in slow  # the presets are the seven controls
+    assert len(slow) == 7

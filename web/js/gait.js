@@ -1,6 +1,6 @@
-// The seven therapist controls of the patent, their presets, the browser's validation (the
+// The seven therapist controls of the patent, the browser's validation (the
 // same rules and the same sentences as the server: controller/parameters.py, controller/gait.py)
-// and the clinical figures derived from them.
+// and the clinical figures derived from them; the presets come from /api/parameters.
 import { g } from "./dom.js";
 
 export const CONTROLS = [
@@ -17,18 +17,6 @@ export const CONTROLS = [
   },
   { name: "knee_weight", table: "control", step: 0.01, plain: "how strongly the knees follow the textbook knee pattern" },
 ];
-
-export const PRESETS = {
-  patent: {
-    label: "Patent's gait (EP 2 497 610 experiment; falls in this simulation so far)",
-    values: { t_step_s: 0.9, td_s: 0.09, foot_distance_m: 0.34, step_length_m: 0.5, swing_height_m: 0.06, admittance: 0, knee_weight: 0.2 },
-  },
-  slow: {
-    label: "Slow rehabilitation gait",
-    // Measured to walk on the default patient (3 strides, no fall); the patent's gait still falls.
-    values: { t_step_s: 1.0, td_s: 0.12, foot_distance_m: 0.28, step_length_m: 0.25, swing_height_m: 0.05, admittance: 0, knee_weight: 0.2 },
-  },
-};
 
 export const PROFILES = [
   { name: "passive", label: "Passive (the exoskeleton does the work)" },

@@ -2,7 +2,7 @@
 // "Simulate" with progress and an always-visible stop button, and the session's trials.
 import { ApiError, del, get, post } from "../api.js";
 import { clear, fixed, g, h } from "../dom.js";
-import { CONTROLS, PRESETS, PROFILES, derived, fieldProblem, gaitProblems } from "../gait.js";
+import { CONTROLS, PROFILES, derived, fieldProblem, gaitProblems } from "../gait.js";
 import { keyFigures } from "./patient.js";
 
 const SCENARIO_LABELS = { walk: "Walk (strides below)", stand: "Quiet standing (short check)" };
@@ -183,7 +183,7 @@ export async function sessionPage(main, sessionId, { state, onLeave }) {
   const presets = h(
     "div",
     { class: "presets", role: "group", "aria-label": "Presets" },
-    Object.entries(PRESETS).map(([key, preset]) =>
+    Object.entries(state.parameters.presets).map(([key, preset]) =>
       h("button", { type: "button", id: `preset-${key}`, onclick: () => { applyValues(preset.values); remember(); } }, preset.label),
     ),
   );
@@ -339,7 +339,7 @@ export async function sessionPage(main, sessionId, { state, onLeave }) {
       liveBox,
     ),
   );
-  applyValues(saved || PRESETS.slow.values); // a new session starts from a gait measured to walk
+  applyValues(saved || state.parameters.presets.slow.values); // a new session starts from a gait measured to walk
   const fresh = await refreshTrials();
   const active = fresh.trials.find((t) => t.status === "queued" || t.status === "running");
   if (active) follow(active.id);
