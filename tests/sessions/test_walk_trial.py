@@ -1,8 +1,9 @@
 """run_trial on the walk scenario: the real walking controller on the Pinocchio plant.
 
 One slow walk (step 0.3 m, A 0.28 m, T_step 0.9 s, 2 strides) is run once for the module and
-checked in detail; other walks check one acceptance point each (a brisk gait on wide feet, the
-knee rows at λ = 0, a patient heavier than the model); the shortest tests run the walk's first
+checked in detail; other walks check one acceptance point each (the knee rows at λ = 0, a
+patient heavier than the model; the patent's gait and the corners of the parameter space are in
+`test_walk_acceptance`); the shortest tests run the walk's first
 2.6 s (rest, first double stance, first lift-off) for determinism, and a push far beyond what a
 body can take for the fall.
 """
@@ -108,25 +109,6 @@ def test_a_slow_walk_completes_with_the_programmed_gait(
     assert standing.size and standing[-1] == recording.ticks - 1
     settled_s = recording["t_s"][-1] - recording["t_s"][standing[0]]
     assert settled_s == pytest.approx(SETTLE_S, abs=1.5 * recording.control_dt_s)
-
-
-def test_a_brisk_walk_on_wide_feet_completes(tmp_path: Path) -> None:
-    """T_step 0.7 s with the feet 0.40 m apart: the lateral sway the sole must carry is at its
-    largest; it fell with the single-stance ZMP reference on the sole centre."""
-    brisk = GaitParameters(
-        t_step_s=0.7,
-        td_s=0.084,
-        step_length_m=0.2,
-        foot_distance_m=0.40,
-        swing_height_m=0.04,
-        strides=2,
-    )
-    result = run_trial(TrialConfig(scenario="walk", gait=brisk), tmp_path)
-    m = result.metrics
-    assert not m["fell"], m["fall_reason"]
-    assert m["strides_completed"] == 2
-    assert m["mean_speed_mps"] == pytest.approx(brisk.speed_mps, rel=0.10)
-    assert m["step_width_mean_m"] == pytest.approx(0.40, abs=0.03)
 
 
 def _lift_off_ticks(stance: np.ndarray) -> list[tuple[int, int]]:

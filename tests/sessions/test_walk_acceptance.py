@@ -1,0 +1,87 @@
+"""Issue 4's acceptance walks: the patent's experiment and the corners of the parameter space.
+
+Each is one closed-loop trial (seed 0) judged by its metrics. What does not walk yet is a
+strict xfail with what was measured, so it fails the suite the day it starts to walk.
+"""
+
+from __future__ import annotations
+
+from itertools import product
+from pathlib import Path
+
+import pytest
+
+from controller.gait import GaitParameters
+from sessions.trial import TrialConfig, run_trial
+
+pytestmark = pytest.mark.slow
+
+BODY_WEIGHT_N = (75.0 + 45.0) * 9.81
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 4 open: the patent's gait (step 0.5 m) falls at 4.34 s, in its second step "
+    "(README: long steps need the rear heel up before the double stance ends)",
+)
+def test_the_patents_experiment_walks_ten_strides_start_to_stop(tmp_path: Path) -> None:
+    """T_step 0.9 s, td 0.09 s, A 0.34 m, step 0.5 m, λ 0.2, 10 strides (the defaults)."""
+    gait = GaitParameters()
+    m = run_trial(TrialConfig(scenario="walk", gait=gait), tmp_path).metrics
+    assert not m["fell"], f"fell at {m['fall_time_s']} s: {m['fall_reason']}"
+    assert m["strides_completed"] == 10
+    assert m["mean_speed_mps"] == pytest.approx(gait.step_length_m / gait.t_step_s, rel=0.05)
+    assert m["cog_tracking_rms_m"] <= 0.02
+    assert m["knee_max_angle_deg"] <= 1.0
+    assert m["foot_slip_max_m"] <= 0.01
+    assert m["torque_limit_violations"] == 0
+    assert m["load_transfer_rms_error_n"] <= 0.15 * BODY_WEIGHT_N
+
+
+# The corners of T_step 0.7-1.4 s, step 0.2-0.55 m, A 0.22-0.40 m, h_z 0.04-0.10 m that fall,
+# with what was measured (fall time, strides completed of 2).
+FALLS = {
+    (0.7, 0.20, 0.40, 0.10): "falls at 6.4 s (1 stride)",
+    (0.7, 0.55, 0.22, 0.04): "falls at 4.8 s (0 strides)",
+    (0.7, 0.55, 0.22, 0.10): "falls at 3.8 s (0 strides)",
+    (0.7, 0.55, 0.40, 0.04): "falls at 4.3 s (0 strides)",
+    (0.7, 0.55, 0.40, 0.10): "falls at 3.8 s (0 strides)",
+    (1.4, 0.20, 0.40, 0.04): "falls at 6.8 s (0 strides)",
+    (1.4, 0.55, 0.22, 0.04): "falls at 4.4 s (0 strides)",
+    (1.4, 0.55, 0.22, 0.10): "falls at 5.2 s (0 strides)",
+    (1.4, 0.55, 0.40, 0.04): "falls at 4.3 s (0 strides)",
+    (1.4, 0.55, 0.40, 0.10): "falls at 4.5 s (0 strides)",
+}
+CORNERS = [
+    pytest.param(
+        corner,
+        id="T{}-step{}-A{}-hz{}".format(*corner),
+        marks=[pytest.mark.xfail(strict=True, reason=f"issue 4 open: {FALLS[corner]}")]
+        if corner in FALLS
+        else [],
+    )
+    for corner in product((0.7, 1.4), (0.20, 0.55), (0.22, 0.40), (0.04, 0.10))
+]
+
+
+@pytest.mark.parametrize("corner", CORNERS)
+def test_it_walks_two_strides_at_each_corner_of_the_parameter_space(
+    corner: tuple[float, float, float, float], tmp_path: Path
+) -> None:
+    """td = min(0.12 s, 0.12·T_step); 2 strides, start to stop, at the programmed gait. T_step
+    0.7 s on feet 0.40 m apart carries the largest lateral sway: it fell with the single-stance
+    ZMP reference on the sole centre."""
+    t_step, step, width, swing_height = corner
+    gait = GaitParameters(
+        t_step_s=t_step,
+        td_s=min(0.12, 0.12 * t_step),
+        step_length_m=step,
+        foot_distance_m=width,
+        swing_height_m=swing_height,
+        strides=2,
+    )
+    m = run_trial(TrialConfig(scenario="walk", gait=gait), tmp_path).metrics
+    assert not m["fell"], f"fell at {m['fall_time_s']} s: {m['fall_reason']}"
+    assert m["strides_completed"] == 2
+    assert m["mean_speed_mps"] == pytest.approx(gait.speed_mps, rel=0.10)
+    assert m["step_width_mean_m"] == pytest.approx(width, abs=0.03)
