@@ -3,9 +3,9 @@
 One slow walk (step 0.3 m, A 0.28 m, T_step 0.9 s, 2 strides) is run once for the module and
 checked in detail; other walks check one acceptance point each (the knee rows at λ = 0, a
 patient heavier than the model; the patent's gait and the corners of the parameter space are in
-`test_walk_acceptance`); the shortest tests run the walk's first
-2.6 s (rest, first double stance, first lift-off) for determinism, and a push far beyond what a
-body can take for the fall.
+`test_walk_acceptance`); the shortest tests run the walk's first 2.6 s (rest, first double
+stance, first lift-off) for determinism, and a push far beyond what a body can take for the
+fall.
 """
 
 from __future__ import annotations
