@@ -157,9 +157,13 @@ def test_emg_torque_tracks_the_true_patient_torque_in_the_walk(hemiparetic_walks
 
 @pytest.mark.xfail(
     strict=True,
-    reason="measured: with knee_l unpowered the healthy patient's knee torque (the reference "
-    "gait's, per kg of the patient, open loop) does not hold the stance knee: trunk height "
-    "0.565 m below 0.566 m at 3.38 s, in the first step (0 strides)",
+    reason="measured: with knee_l unpowered the healthy patient (reference-gait torques plus a "
+    "stance impedance of 1 N·m/rad/kg around the reference gait's angles) falls in its first "
+    "step, trunk height 0.565 m at 3.32 s: the first swing's knee flexes to 1.66 rad, the "
+    "powered stance knee to 1.51 rad, and the controller's inverse dynamics asks up to 1,071 N·m "
+    "of the unpowered knee (it plans with a knee torque it cannot apply). A knee servo of "
+    "2,000 N·m/rad on the reference walk's recorded knee angle and torque (passive patient "
+    "otherwise) walks both strides; at 225 N·m/rad it fell at 6.0 s",
 )
 def test_an_unpowered_knee_driven_by_a_healthy_patient_still_walks(tmp_path) -> None:
     config = TrialConfig(

@@ -16,10 +16,13 @@ from sim.patient import (
     POSTURE_DAMPING_NMS_PER_RAD,
     POSTURE_STIFFNESS_NM_PER_RAD,
     PROFILES,
+    STANCE_DAMPING_NMS_PER_RAD_KG,
+    STANCE_STIFFNESS_NM_PER_RAD_KG,
     ConstantEffort,
     Patient,
     PatientError,
     patient_profile,
+    reference_angle_table,
     reference_torque_table,
 )
 from sim.pinocchio_plant import PinocchioPlant
@@ -36,21 +39,32 @@ def steady(name: str, **changes: object) -> Patient:
     return Patient(profile, MASS_KG, STRIDE_S, DT, np.random.default_rng(0))
 
 
-def walk_both_legs(patient: Patient, until_s: float, touchdown_s: float = 0.5) -> list[np.ndarray]:
-    """Drive the patient with both feet lifted until ``touchdown_s`` then loaded; its drives."""
+def walk_both_legs(
+    patient: Patient, until_s: float, touchdown_s: float = 0.5, angle_rad: float = 0.0
+) -> list[np.ndarray]:
+    """Drive the patient with both feet lifted until ``touchdown_s`` then loaded, every joint at
+    ``angle_rad`` and at rest; its drives."""
     drives = []
     for k in range(round(until_s / DT)):
         t = k * DT
         loaded = np.full(2, t >= touchdown_s)
-        patient.update(t, np.zeros(N_JOINTS), np.zeros(N_JOINTS), loaded)
+        patient.update(t, np.full(N_JOINTS, angle_rad), np.zeros(N_JOINTS), loaded)
         drives.append(patient.drive_nm.copy())
     return drives
 
 
 def pattern_at(phase: float) -> np.ndarray:
-    """(6,) reference torques [N·m] of the left leg at a stride phase 0-1, for MASS_KG."""
+    """(6,) reference torques [N·m/kg] of the left leg at a stride phase 0-1."""
     table = reference_torque_table()
     return np.array([np.interp(100 * phase, table[:, 0], table[:, 1 + j]) for j in range(6)])
+
+
+def intent_at(phase: float) -> tuple[np.ndarray, np.ndarray]:
+    """(6,) intended angles [rad] and rates [rad/s] of the left leg at a stride phase 0-1."""
+    table = reference_angle_table()
+    rate = np.gradient(table[:, 1:7], table[:, 0] / 100.0, axis=0) / STRIDE_S
+    angle = [np.interp(100 * phase, table[:, 0], table[:, 1 + j]) for j in range(6)]
+    return np.array(angle), np.array([np.interp(100 * phase, table[:, 0], r) for r in rate.T])
 
 
 def test_the_issue_profiles_exist_with_fractions_between_0_and_1() -> None:
@@ -64,17 +78,49 @@ def test_the_issue_profiles_exist_with_fractions_between_0_and_1() -> None:
         patient_profile("hemiparetic")
 
 
-def test_voluntary_torque_is_the_normal_gait_torque_at_the_delayed_phase() -> None:
+def test_stance_torque_is_the_normal_gait_torque_plus_the_impedance_at_the_delayed_phase() -> None:
     patient = steady("healthy")
     delay = patient.profile.delay_s
-    drives = walk_both_legs(patient, 1.5)
-    assert not np.any(drives[round((0.5 + delay) / DT) - 2])  # nothing before the delay
+    drives = walk_both_legs(patient, 1.5, angle_rad=0.05)
+    assert not np.any(drives[round((0.5 + delay) / DT) - 2][6:])  # nothing before the delay
     k = round(1.3 / DT)
     phase = (1.3 - delay - 0.5) / STRIDE_S
+    intent, rate = intent_at(phase)
+    stiffness = STANCE_STIFFNESS_NM_PER_RAD_KG * MASS_KG
+    damping = STANCE_DAMPING_NMS_PER_RAD_KG * MASS_KG
+    expected = MASS_KG * pattern_at(phase) + stiffness * (intent - 0.05) + damping * rate
     left = drives[k][:6]
-    np.testing.assert_allclose(left, MASS_KG * pattern_at(phase), rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(left, expected, rtol=1e-9, atol=1e-9)
+    feedback = left - MASS_KG * pattern_at(phase)
+    assert np.abs(feedback).max() > 10.0  # the intended stance differs from 0.05 rad [N·m]
     mirror = np.array([-1.0 if j in ("hip_z", "hip_x", "ankle_x") else 1.0 for j in LEG_JOINTS])
-    np.testing.assert_allclose(drives[k][6:], mirror * left, rtol=1e-12)
+    right = drives[k][6:]  # mirrored pattern, intent and angle: the same impedance law
+    np.testing.assert_allclose(
+        right,
+        mirror * (MASS_KG * pattern_at(phase) + stiffness * intent + damping * rate)
+        - stiffness * 0.05,
+        rtol=1e-9,
+        atol=1e-9,
+    )
+
+
+def test_the_first_lift_off_starts_that_legs_stride_at_the_reference_lift_off_phase() -> None:
+    """The first swing carries the reference pattern from the lift-off phase on, with no
+    impedance (the foot is unloaded); the other leg waits for its own touchdown."""
+    table = reference_angle_table()
+    lift_off = table[np.flatnonzero(table[:, 7] < 0.5)[0], 0] / 100.0
+    assert 0.55 < lift_off < 0.7  # the slow reference gait's stance is 0.56-0.65 of a stride
+    patient = steady("healthy")
+    delay = patient.profile.delay_s
+    drives = []
+    for k in range(round(0.5 / DT)):
+        t = k * DT
+        loaded = np.array([t < 0.2, True])  # standing, then the left foot lifts at 0.2 s
+        patient.update(t, np.full(N_JOINTS, 0.05), np.zeros(N_JOINTS), loaded)
+        drives.append(patient.drive_nm.copy())
+    phase = lift_off + (0.45 - delay - 0.2) / STRIDE_S
+    np.testing.assert_allclose(drives[450][:6], MASS_KG * pattern_at(phase), rtol=1e-9)
+    assert not np.any(drives[450][6:])  # out of the gait, and no longer standing
 
 
 def test_hemiparetic_left_gives_a_fifth_on_the_left_and_nine_tenths_on_the_right() -> None:
@@ -142,9 +188,11 @@ def test_longer_intended_step_puts_more_hip_effort_into_the_swing() -> None:
 def test_no_voluntary_effort_after_the_last_planned_step() -> None:
     profile = replace(PROFILES["healthy"], variability=0.0)
     patient = Patient(profile, MASS_KG, STRIDE_S, DT, np.random.default_rng(0), steps=1)
+    after = round((0.5 + profile.delay_s) / DT)
     drives = walk_both_legs(patient, 1.5)
-    assert not np.any(drives)
-    assert np.any(walk_both_legs(steady("healthy"), 1.5))
+    assert np.any(drives[after - 2])  # the step's swing
+    assert not np.any(drives[after:])  # landed: holding the (unmoved) standing posture
+    assert np.any(walk_both_legs(steady("healthy"), 1.5)[after:])
 
 
 def test_surface_emg_of_an_antagonist_pair_scales_with_activation() -> None:
