@@ -29,9 +29,10 @@ STAND_S = 2.0  # the walking controller's initial rest
 ONSET_S = 1.0  # the patient starts pushing (after the controller's 1 s start blend)
 WINDOW = slice(1500, 2000)  # [1.5 s, 2.0 s): the velocity loop has settled on the admittance
 # rad/(s·N·m): 0.1 rad/s for the strong leg's ~100 N·m. The largest Y the 10-stride hemiparetic
-# walk survives: at 0.003 and 0.01 it falls (issue 5 open). At this Y the patient's share of the
-# work is within the stride-to-stride spread of Y = 0 (0.307 vs 0.330, sign changing with
-# unrelated controller changes), so the issue's "larger at the larger Y" is not asserted.
+# walk survives: at 0.003 it falls at 7.3 s, at 0.01 too (issue 5 open). At this Y the patient's
+# share of the work is within the stride-to-stride spread of Y = 0 (0.260 vs 0.271 with the
+# stance impedance; 0.307 vs 0.330 before it, sign changing with unrelated controller changes),
+# so the issue's "larger at the larger Y" is not asserted.
 SMALL_Y = 0.001
 PUSHING_JOINT = "ankle_y_l"
 PUSH_NM = 20.0
