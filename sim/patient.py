@@ -33,8 +33,8 @@ What the patient feels and does, per control tick:
   B/K = 0.067 s as in the standing hold. Choices where the brief left room, measured on 10
   hemiparetic-left strides at Y = 0.001 (seed 1), which walk with these: K = 3 fell at 22.0 s;
   at K = 3 on the angle felt `delay_s` before (a reflex instead of the muscle's own
-  visco-elasticity, which has no neural delay) it fell at 21.0 s; with the impedance in swing too at 14.2 s
-  (K = 3) and 20.3 s (K = 1.5), so a swinging leg has only its feedforward;
+  visco-elasticity, which has no neural delay) it fell at 21.0 s; with the impedance in swing
+  too at 14.2 s (K = 3) and 20.3 s (K = 1.5), so a swinging leg has only its feedforward;
 - variability: each stride's amplitude is drawn once per leg, 1 + ``variability``·N(0, 1)
   clipped to 0-2, from the generator the patient is given (seeded: runs repeat);
 - spasticity (``spastic_knee``): a stretch reflex resisting fast knee flexion,
