@@ -14,7 +14,7 @@ What the patient feels and does, per control tick:
 - gait phase, per leg, from the patient's own foot contact: a touchdown (the foot loaded after
   at least `MIN_SWING_S` unloaded) starts that leg's stride, which lasts the programmed stride
   2·T_step; the walk's first lift-off starts the lifting leg's stride at the reference gait's
-  lift-off phase (the first stride with foot unloaded in `REFERENCE_ANGLE_CSV`, 64 %), so the
+  lift-off phase (the first phase with the foot unloaded in `REFERENCE_ANGLE_CSV`, 64 %), so the
   first swing is the patient's too. The patient acts on a phase `delay_s` old (neural delay).
   Before a leg's first stride, a stride after its last, and once the walk's last planned step
   has landed (``steps``: the patient knows how many steps the therapist asked for), the leg
