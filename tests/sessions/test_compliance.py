@@ -29,9 +29,10 @@ STAND_S = 2.0  # the walking controller's initial rest
 ONSET_S = 1.0  # the patient starts pushing (after the controller's 1 s start blend)
 WINDOW = slice(1500, 2000)  # [1.5 s, 2.0 s): the velocity loop has settled on the admittance
 # rad/(s·N·m): 0.1 rad/s for the strong leg's ~100 N·m. The largest Y the 10-stride hemiparetic
-# walk survives: at 0.003 and 0.01 it falls (issue 5 open). At this Y the patient's share of the
-# work is within the stride-to-stride spread of Y = 0 (0.307 vs 0.330, sign changing with
-# unrelated controller changes), so the issue's "larger at the larger Y" is not asserted.
+# walk survives: at 0.003 it falls at 7.3 s, at 0.01 too (issue 5 open). At this Y the patient's
+# share of the work is within the stride-to-stride spread of Y = 0 (0.260 vs 0.271 with the
+# stance impedance; 0.307 vs 0.330 before it, sign changing with unrelated controller changes),
+# so the issue's "larger at the larger Y" is not asserted.
 SMALL_Y = 0.001
 PUSHING_JOINT = "ankle_y_l"
 PUSH_NM = 20.0
@@ -157,9 +158,13 @@ def test_emg_torque_tracks_the_true_patient_torque_in_the_walk(hemiparetic_walks
 
 @pytest.mark.xfail(
     strict=True,
-    reason="measured: with knee_l unpowered the healthy patient's knee torque (the reference "
-    "gait's, per kg of the patient, open loop) does not hold the stance knee: trunk height "
-    "0.565 m below 0.566 m at 3.38 s, in the first step (0 strides)",
+    reason="measured: with knee_l unpowered the healthy patient (reference-gait torques plus a "
+    "stance impedance of 1 N·m/rad/kg around the reference gait's angles) falls in its first "
+    "step, trunk height 0.565 m at 3.32 s: the first swing's knee flexes to 1.66 rad, the "
+    "powered stance knee to 1.51 rad, and the controller's inverse dynamics asks up to 1,071 N·m "
+    "of the unpowered knee (it plans with a knee torque it cannot apply). A knee servo of "
+    "2,000 N·m/rad on the reference walk's recorded knee angle and torque (passive patient "
+    "otherwise) walks both strides; at 225 N·m/rad it fell at 6.0 s",
 )
 def test_an_unpowered_knee_driven_by_a_healthy_patient_still_walks(tmp_path) -> None:
     config = TrialConfig(
