@@ -34,6 +34,7 @@ from controller.messages import N_JOINTS
 MIN_SHARE = 0.01
 SOLE_MOMENT_ARM_M = 0.05
 STIFF_JOINT_COST = 100.0
+FREE_JOINT_COST = 0.01  # correction cost of a joint whose torque is given (unpowered)
 TOE_FREE_ROWS = [1, 2]  # the CoP x rows of the sole margins
 INTERNAL_WRENCH_SCALE = 100.0  # [N per unit of z]: internal wrenches cost 1e-4 of a_I [rad/s²]
 _PER_COMPONENT = np.array([1.0, 1.0, 1.0, *[SOLE_MOMENT_ARM_M**2] * 3])  # force, moment weights
@@ -150,6 +151,7 @@ def inverse_dynamics(
     share: np.ndarray,
     soles: SoleLimits,
     stiff_joints: tuple[int, ...] = (),
+    given_torque: tuple[tuple[int, ...], np.ndarray] = ((), np.zeros(0)),
 ) -> tuple[np.ndarray, np.ndarray, float]:
     """Block 25: torques τ (12,) [N·m], planned sole wrenches (k, 6), correction |Δa_I|.
 
@@ -162,6 +164,9 @@ def inverse_dynamics(
     active set over the limits (everything is affine in a_I and z). The corrections of the
     joints in ``stiff_joints`` (the swinging leg) cost `STIFF_JOINT_COST` times more, so the
     balance is corrected with the stance leg and the body while the swing foot stays on its path.
+    ``given_torque`` (joints, torques [N·m]): joints whose torque is not the motors' to choose
+    (unpowered ones, moved by the patient's τ_EMG alone): their τ is held at the given value as an
+    equality of the same programme, so the other joints' torques do not count on it.
     """
     a_drift = basis.drift
     mass_base = kin.mass_matrix[:N_BASE]
@@ -175,15 +180,31 @@ def inverse_dynamics(
     margins_w, margins_c = _sole_margin_map(basis, kin, soles)
     # Work in x' = sqrt(cost)·a, where the metric is the identity.
     scale = _per_joint(basis.partition.independent, stiff_joints, 1.0 / np.sqrt(STIFF_JOINT_COST))
+    joints, torque = given_torque
+    if joints:  # their accelerations are what the given torque decides: cheap to correct
+        independent = basis.partition.independent
+        scale = scale.copy()
+        scale[[independent.index(j) for j in joints if j in independent]] = 1.0 / np.sqrt(
+            FREE_JOINT_COST
+        )
     G = np.concatenate([(margins_w @ wrench_a) * scale, margins_w @ internal], axis=1)
     r = margins_c - margins_w @ wrench_0
     n = len(accel_ind)
     target = np.concatenate([accel_ind / scale, np.zeros(internal.shape[1])])
-    solution = _closest_feasible(target, G, r)
+    jc_joints = basis.contact_jacobian[:, N_BASE:]
+    if joints:
+        # τ_j = τ_0 + T x on the given joints, in the programme's variables x.
+        rows = kin.mass_matrix[N_BASE + np.array(joints)]
+        jc_t = jc_joints[:, list(joints)].T
+        tau_0 = rows @ a_drift + kin.nonlinear_effects[N_BASE + np.array(joints)]
+        tau_0 = tau_0 - jc_t @ wrench_0
+        T = np.concatenate([(rows @ basis.S - jc_t @ wrench_a) * scale, -jc_t @ internal], axis=1)
+        solution = _closest_feasible_on(target, G, r, T, np.asarray(torque) - tau_0)
+    else:
+        solution = _closest_feasible(target, G, r)
     accel = solution[:n] * scale
     wrench = wrench_0 + wrench_a @ accel + internal @ solution[n:]
     a = basis.S @ accel + a_drift
-    jc_joints = basis.contact_jacobian[:, N_BASE:]
     tau = kin.mass_matrix[N_BASE:] @ a + kin.nonlinear_effects[N_BASE:] - jc_joints.T @ wrench
     correction = float(np.linalg.norm(accel - accel_ind))
     return tau, basis.sole_wrenches(wrench), correction
@@ -237,6 +258,18 @@ def _closest_feasible(target: np.ndarray, G: np.ndarray, r: np.ndarray) -> np.nd
             active = [i for i, m in zip(active, lam, strict=True) if m >= 0.0]
         a = target + G[active].T @ lam if active else target
     return a
+
+
+def _closest_feasible_on(
+    target: np.ndarray, G: np.ndarray, r: np.ndarray, E: np.ndarray, e: np.ndarray
+) -> np.ndarray:
+    """argmin |x - target|² subject to G x >= r and E x = e (E of full row rank): on the
+    affine set x = x_p + N y (x_p the least-norm solution, N an orthonormal null-space basis),
+    the same programme in y."""
+    x_p = np.linalg.lstsq(E, e, rcond=None)[0]
+    null = _null_space(E)
+    y = _closest_feasible(null.T @ (target - x_p), G @ null, r - G @ x_p)
+    return x_p + null @ y
 
 
 def _sole_margin_map(

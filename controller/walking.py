@@ -44,7 +44,9 @@ motion yields to the effort.
 Joints the exoskeleton does not power (``unpowered``, moved by the patient alone) enter the
 extended Jacobian as extra rows ([0077], [0119]-[0120], claim 13) while they are independent:
 θ̇_j = measured θ̇_j with weight 1, so the other joints solve the Cartesian tasks around the
-patient's motion instead of commanding one the joint cannot make.
+patient's motion instead of commanding one the joint cannot make; and the inverse dynamics holds
+their torque at the patient's τ_EMG (an equality of its QP, their accelerations free), so the
+other joints' torques do not count on one the joint cannot give.
 
 ZMP term, sign: ċ_cmd = ċ_ref + Kp (c_ref - ĉ) + Kzmp (p̂ - p_ref): a measured ZMP behind its
 reference slows the COG, which moves the ZMP forward (LIPM: p = c - c̈/ω²).
@@ -287,8 +289,9 @@ class WalkingController:
             part.independent, velocity_ind, v_patient, v_ind, swing_joints
         )
         share = np.asarray(ref.load_share_ref, dtype=float)
+        given = (self.unpowered, np.asarray(meas.emg_torque_nm)[list(self.unpowered)])
         tau, wrench, accel_correction = inverse_dynamics(
-            est.kin, basis, accel, share, self.soles, swing_joints
+            est.kin, basis, accel, share, self.soles, swing_joints, given
         )
         tau_aux, share_error = self.load_transfer.update(est.kin, basis, est.vertical_load_n, share)
         damping = dependent_damping(basis, self.gains.inner, velocity_ref, est.v)

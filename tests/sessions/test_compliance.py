@@ -160,11 +160,13 @@ def test_emg_torque_tracks_the_true_patient_torque_in_the_walk(hemiparetic_walks
     strict=True,
     reason="measured: with knee_l unpowered the healthy patient (reference-gait torques plus a "
     "stance impedance of 1 N·m/rad/kg around the reference gait's angles) falls in its first "
-    "step, trunk height 0.565 m at 3.32 s: the first swing's knee flexes to 1.66 rad, the "
-    "powered stance knee to 1.51 rad, and the controller's inverse dynamics asks up to 1,071 N·m "
-    "of the unpowered knee (it plans with a knee torque it cannot apply). A knee servo of "
-    "2,000 N·m/rad on the reference walk's recorded knee angle and torque (passive patient "
-    "otherwise) walks both strides; at 225 N·m/rad it fell at 6.0 s",
+    "step (fall alarm at 2.77 s, trunk tilted at 3.93 s). The inverse dynamics now holds the "
+    "unpowered knee's torque at τ_EMG (before: it planned with up to 1,071 N·m of it), but the "
+    "patient's knee torque in early swing extends (-14 to -45 N·m): the swing foot drags (5 mm "
+    "up against a planned 46 mm), then the knee folds to 1.7 rad. Swinging a passive knee needs "
+    "the hip to throw the shank (and push-off before it), which the controller does not plan. A "
+    "knee servo of 2,000 N·m/rad on the reference walk's recorded knee angle and torque (passive "
+    "patient otherwise) walks both strides; at 225 N·m/rad it fell at 6.0 s",
 )
 def test_an_unpowered_knee_driven_by_a_healthy_patient_still_walks(tmp_path) -> None:
     config = TrialConfig(
