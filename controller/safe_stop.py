@@ -22,6 +22,14 @@ soles at the request:
    towards the middle of the soles made the body rock from foot to foot instead of coming to
    rest (13 of 20 at rest within 1.5 s with the move, 18 without);
 3. `SETTLE_S` after the touchdown the stance is STANDING and the references hold still.
+
+The knee rows (`knee_rates`) stop feeding back the walk's knee-maxima deterrent, whose envelope
+filter (a 1 s time constant) keeps driving the knees for a second after the walk has stopped:
+their targets are zero while the foot is lowered and, on both feet, hold each knee at its angle
+at the touchdown, the posture whose COG height the reference holds. Measured on the 20 stops:
+with the deterrent the stance knee kept straightening at 0.2-0.3 rad/s for up to 1.3 s after
+the touchdown (8 of 20 not at rest within 1.5 s); knee rates of zero on both feet let the COG
+sink 3 cm and the rear foot slide after a stop in double stance; the hold gives 17 of 20.
 """
 
 from __future__ import annotations
@@ -76,6 +84,7 @@ class StopPlan:
         self.loaded_since_s: float | None = None
         self.height_m = float(self.cog0_m[2])  # COG height reference on both feet [m]
         self.on_both_feet = False  # the double-stance references have been set up
+        self.knee_hold_rad: np.ndarray | None = None  # knee flexions held on both feet [rad]
         if self.swing >= 0:
             stance_sole, swing_sole = self.soles_m[1 - self.swing], self.soles_m[self.swing]
             ground = stance_sole[2]
@@ -97,6 +106,15 @@ class StopPlan:
             )
             self.lower_from_s = self.move_s if behind else 0.0
             self.descent_s = max(self.lower_from_s + lower_s, self.move_s)
+
+    def knee_rates(self, knee_flexion_rad: np.ndarray, swinging: bool, gain: float) -> np.ndarray:
+        """(2,) knee-row targets [rad/s] for knee flexions [rad] and a feedback gain [1/s]."""
+        if swinging:
+            self.knee_hold_rad = None
+            return np.zeros(2)
+        if self.knee_hold_rad is None:
+            self.knee_hold_rad = np.array(knee_flexion_rad, dtype=float)
+        return gain * (self.knee_hold_rad - knee_flexion_rad)
 
     def _decelerating(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """COG position, velocity, acceleration of the deceleration at t [s] after the request."""

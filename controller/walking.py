@@ -452,6 +452,8 @@ class WalkingController:
         knee_error = self.knees.update(knee_angles)
         knee_rows = _knee_rows(basis.partition.independent)
         knee_target = np.asarray(ref.knee_nominal_velocity_rad_s) + g.knee_deterrent * knee_error
+        if self.stop is not None:
+            knee_target = self.stop.knee_rates(knee_angles, swing >= 0, g.knee_deterrent)
         weight = self.settings.knee_weight * knee_row_activation(knee_angles)
         tasks.extend(self._unpowered_rows(basis, est))
         tasks.append(TaskRows("knees", knee_rows, knee_target, weight))
