@@ -18,10 +18,22 @@ soles at the request:
 2. on both feet the COG height reference becomes the measured height at the touchdown (a stance
    a step long cannot reach the walk's pulled-erect c_z), the COG finishes its approach to ξ,
    and the load reference splits the weight between the soles by the lever rule (the ZMP under
-   the reference COG). Choice, measured on stops at 20 instants of a stride: moving the COG on
-   towards the middle of the soles made the body rock from foot to foot instead of coming to
-   rest (13 of 20 at rest within 1.5 s with the move, 18 without);
+   the reference COG). After a stop begun in single stance, ξ lies close to the stance sole
+   (about 6 cm from its centre, the other sole carrying nothing): over `SHIFT_S` the resting
+   point moves along the line between the soles until each carries at least `MIN_SHARE`.
+   Choices, measured on stops at 20 instants of a stride: moving the COG all the way to the
+   middle made the body rock from foot to foot (13 of 20 at rest within 1.5 s with the move,
+   18 without, before the knee hold below); without the `MIN_SHARE` shift the two stops early
+   in a swing stood on one foot, the other sliding inwards unloaded, and did not come to rest
+   in 2 s; the shift after a stop requested on both feet (the rear foot rolled on its toe, or
+   a front foot landed early) made 4 of 20 fall or not come to rest, so there it is not made;
 3. `SETTLE_S` after the touchdown the stance is STANDING and the references hold still.
+
+On both feet the load share is only the inverse dynamics' feed-forward: the walking controller
+switches its load-transfer control (block 48) off at the request. Measured with the knee hold
+below: with it, stops late in a single stance, which land a step length ahead, rocked from
+foot to foot (the vertical loads swapping 1.2 kN / 0 every 0.2-0.4 s) and 3 of 20 did not come
+to rest; without it 18 of 20 are at rest within 1.5 s.
 
 The knee rows (`knee_rates`) stop feeding back the walk's knee-maxima deterrent, whose envelope
 filter (a 1 s time constant) keeps driving the knees for a second after the walk has stopped:
@@ -30,6 +42,8 @@ at the touchdown, the posture whose COG height the reference holds. Measured on 
 with the deterrent the stance knee kept straightening at 0.2-0.3 rad/s for up to 1.3 s after
 the touchdown (8 of 20 not at rest within 1.5 s); knee rates of zero on both feet let the COG
 sink 3 cm and the rear foot slide after a stop in double stance; the hold gives 17 of 20.
+With all three (hold, no load transfer, shift) the 20 stops are at rest within 1.32 s, every
+sole within 5 mm of the ground, no fall alarm.
 """
 
 from __future__ import annotations
@@ -55,6 +69,8 @@ LANDED_S = 0.02  # the lowered foot must carry load this long (an impact alone b
 TOUCHDOWN_TIMEOUT_S = 0.3
 MIN_SWING_DOWN_S = 0.02  # no touchdown sooner: a foot that has just lifted still reads load
 SETTLE_S = 0.7
+MIN_SHARE = 0.3  # on both feet the COG comes to rest where each sole carries at least this
+SHIFT_S = 0.4  # ... moving there over this time after the touchdown [s]
 
 
 def _frozen(values: np.ndarray) -> np.ndarray:
@@ -150,6 +166,20 @@ class StopPlan:
         axis = left - right
         return float((cog_xy_m - right) @ axis / (axis @ axis))
 
+    def _shift_inwards(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(2,) offset [m] and its rate [m/s] that move the COG's resting point, ξ, along the
+        line between the soles until each sole carries `MIN_SHARE` of the weight, over `SHIFT_S`
+        from t = 0 [s] (the touchdown)."""
+        left, right = self.soles_m[0, :2], self.soles_m[1, :2]
+        axis = left - right
+        fraction = self._fraction_on_left(self.capture_m[:2])
+        if self.swing < 0:  # requested on both feet: the walk's own load split
+            return np.zeros(2), np.zeros(2)
+        wanted = min(max(fraction, MIN_SHARE), 1.0 - MIN_SHARE)
+        s, rate = smoothstep(t / SHIFT_S)
+        offset = (wanted - fraction) * axis
+        return s * offset, rate / SHIFT_S * offset
+
     def _swing_sole(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(3,) swing-sole position [m] and velocity [m/s] at t [s] after the request.
 
@@ -208,6 +238,9 @@ class StopPlan:
                 self.soles_m = soles
                 self.height_m = min(float(com_measured_m[2]), float(self.cog0_m[2]))
             cog[2] = self.height_m
+            shift_m, shift_rate = self._shift_inwards(t - self.touchdown_s)
+            cog[:2] += shift_m
+            velocity[:2] += shift_rate
             left = min(max(self._fraction_on_left(cog[:2]), 0.0), 1.0)
             share = np.array([left, 1.0 - left])
             phase_time, phase_duration = t - self.touchdown_s, SETTLE_S

@@ -195,8 +195,10 @@ class WalkingController:
 
     def request_stop(self) -> None:
         """Stop safely from the next tick on: the plan is frozen and `StopPlan` takes over
-        (swing foot down where it is, COG to the middle of both feet, then standing)."""
+        (swing foot down where it is, COG to the middle of both feet, then standing) and the
+        load-transfer control is switched off (`controller.safe_stop`)."""
         self.stop_requested = True
+        self.disable_load_transfer()
 
     def disable_load_transfer(self) -> None:
         """Switch off the auxiliary force control (block 48): τ_aux stays zero from now on."""

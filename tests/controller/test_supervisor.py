@@ -442,13 +442,6 @@ def test_a_safe_stop_from_any_phase_keeps_every_limit_and_does_not_fall_within_2
         assert [kind for _, kind in stop["events"]][:1] == ["stop"], stop
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured: two stops of the 20, requested late in a single stance (4.84 s and 5.84 s), "
-    "do not end on both feet: at 4.84 s the fall alarm fires 1.46 s after the request and a foot "
-    "is 14 cm up at 2 s, at 5.84 s a foot is still 17 cm up; the 18 others end with both soles "
-    "within 1 cm of the ground",
-)
 def test_a_safe_stop_from_any_phase_ends_on_both_feet_without_a_fall_alarm(
     stops: list[dict[str, Any]],
 ) -> None:
@@ -459,12 +452,6 @@ def test_a_safe_stop_from_any_phase_ends_on_both_feet_without_a_fall_alarm(
         assert "fall" not in [kind for _, kind in stop["events"]], stop
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured: 15 of the 20 stops of the second stride are at rest (standing, every joint "
-    "under 0.1 rad/s) within 1.5 s, 18 within 2 s; stops requested early in a swing, whose foot "
-    "is carried forward from behind, take 1.56-1.66 s",
-)
 def test_a_safe_stop_from_any_phase_is_at_rest_within_1_5_s(stops: list[dict[str, Any]]) -> None:
     late = [s["t0_s"] for s in stops if s.get("stopped_after_s", np.inf) > 1.5]
     assert late == []
