@@ -500,13 +500,16 @@ def test_each_fault_kind_is_detected_in_closed_loop_within_its_bound_and_answere
 
 
 FALLS_AFTER = {
-    FaultKind.ENCODER_NAN: "measured since the single-stance ZMP offset of issue 4: the stop with "
-    "the swing knee dead-reckoned from its rate reference sinks; the fall alarm fires 0.82 s after "
-    "the fault (COG 0.169 m low) and the body falls 1.75 s after it",
-    FaultKind.ENCODER_STALE: "measured: the stop with the swing ankle dead-reckoned from its rate "
-    "reference lands the foot tilted; the body falls 0.8 s after the fault",
-    FaultKind.LOADCELL_STUCK: "measured: the stop with the swing foot's load cell read as unloaded "
-    "lands on the timeout; the fall alarm fires 1.5 s after the fault and the body falls later",
+    FaultKind.ENCODER_NAN: "measured with the knee hold, no load transfer and the 30 % shift of "
+    "the stop: the stop with the swing knee dead-reckoned from its rate reference falls; the fall "
+    "alarm fires 0.84 s after the fault and the trunk tilts 1 rad within 2 s",
+    FaultKind.ENCODER_STALE: "measured with the knee hold, no load transfer and the 30 % shift of "
+    "the stop: the stop with the swing ankle dead-reckoned from its rate reference lands the "
+    "foot tilted (a sole 15 cm up); the fall alarm fires 0.96 s after the fault",
+    FaultKind.LOADCELL_STUCK: "measured with the knee hold, no load transfer and the 30 % shift "
+    "of the stop: found 50 ms after the fault; the stop with the swing foot's load cell read as "
+    "unloaded lands on the timeout; the fall alarm fires 1.03 s after the fault, the trunk tilts "
+    "1 rad within 2 s",
 }
 
 
