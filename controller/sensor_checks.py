@@ -20,11 +20,24 @@ a new sample (a later ``t_s``): at the start a delayed sensor repeats its first 
 
 A channel found faulty stays faulty (latched). `SensorChecks.sanitised` gives the controller a
 reading without it: faulty EMG channels read 0 (the admittance velocity vanishes: stiff), a faulty
-encoder reads its last good angle advanced by the controller's joint-rate reference (dead
-reckoning) and that rate, a faulty load cell reads no load (the stance machine then falls back
-on its timeouts; a substitute from m·g minus the other foot, tried first, read a swinging foot as
-landed whenever the stance foot's load dipped), and any other non-finite entry its last finite
-value. No NaN or Inf passes.
+encoder reads its last angle advanced by the controller's joint-rate reference (dead reckoning)
+and that rate, corrected, when the checks have the body model, towards the angle that puts the
+two soles where the foot-position sensor sees them (`_foot_correction`), a faulty load cell
+reads no load (the stance machine then falls back on its timeouts; a substitute from m·g minus
+the other foot, tried first, read a swinging foot as landed whenever the stance foot's load
+dipped), and any other non-finite entry its last finite value. No NaN or Inf passes.
+
+The foot correction: the sole-to-sole vector in the world, R_IMU·(p_left(q) - p_right(q)), is
+a function of the 12 joint angles alone, and every joint lies on the chain between the soles;
+the foot-position sensor measures it (1 mm noise) independently of the encoders. Each tick one
+damped Gauss-Newton step on the faulty angles reduces its error, and a complementary filter
+(`FOOT_CORRECTION_S`) blends the result into the dead-reckoned angle; the reported rate is the
+filtered angle's rate. Choice: the damping (`FOOT_CORRECTION_DAMPING_M2`) keeps a joint the
+soles hardly see (a hip rotation with straight legs) near its dead-reckoned angle. Measured on
+faults of the swing knee (encoder-nan) and swing ankle (encoder-stale) in mid swing: with dead
+reckoning alone they drifted in the stop that follows and the fall alarm fired 0.84 s and
+0.96 s after the fault; with the correction both stops are at rest on both feet 0.95-0.96 s
+after it (an encoder-jump on the stance hip: 0.95 s, was 0.91 s).
 """
 
 from __future__ import annotations
@@ -32,9 +45,12 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+import pinocchio as pin
 
 from controller.messages import FOOT_NAMES, JOINT_NAMES, N_JOINTS, Measurements
 
+FOOT_CORRECTION_S = 0.02  # time constant of the foot-position correction of a faulty encoder [s]
+FOOT_CORRECTION_DAMPING_M2 = 1e-4  # Gauss-Newton damping [m²]: (1 cm/rad)²
 _OTHER_CHANNELS = ("trunk_rpy_rad", "trunk_rate_rad_s", "foot_position_m", "com_position_m")
 
 
@@ -76,8 +92,16 @@ class SensorChecks:
         upper_rad: np.ndarray,
         velocity_limit_rad_s: np.ndarray,
         limits: SensorCheckLimits | None = None,
+        model: pin.Model | None = None,
     ) -> None:
+        """``model``: the controller's body model, for the foot correction of faulty encoders
+        (without it they are dead-reckoned only)."""
         self.dt_s = dt_s
+        self.model = model
+        self.data = model.createData() if model is not None else None
+        self.sole_frames = (
+            tuple(model.getFrameId(f"{name}_sole") for name in FOOT_NAMES) if model else ()
+        )
         self.weight_n = weight_n
         self.limits = limits or SensorCheckLimits()
         self.lower_rad = np.asarray(lower_rad, dtype=float)
@@ -194,9 +218,12 @@ class SensorChecks:
         bad = self.encoder_faulty | ~np.isfinite(angle) | ~np.isfinite(velocity)
         if bad.any():
             rate = np.nan_to_num(np.asarray(joint_rate_ref_rad_s, dtype=float))
-            reckoned = np.clip(
-                np.asarray(last.joint_angle_rad) + rate * self.dt_s, self.lower_rad, self.upper_rad
-            )
+            reckoned = np.where(bad, np.asarray(last.joint_angle_rad) + rate * self.dt_s, angle)
+            if self.model is not None:
+                correction = self._foot_correction(reckoned, bad, meas, last)
+                reckoned[bad] += correction
+                rate[bad] += correction / self.dt_s
+            reckoned = np.clip(reckoned, self.lower_rad, self.upper_rad)
             updates["joint_angle_rad"] = _read_only(np.where(bad, reckoned, angle))
             updates["joint_velocity_rad_s"] = _read_only(np.where(bad, rate, velocity))
         force = np.asarray(meas.foot_force_n, dtype=float)
@@ -212,6 +239,30 @@ class SensorChecks:
         clean = replace(meas, **updates) if updates else meas  # type: ignore[arg-type]
         self._last_clean = clean
         return clean
+
+    def _foot_correction(
+        self, angle: np.ndarray, bad: np.ndarray, meas: Measurements, last: Measurements
+    ) -> np.ndarray:
+        """Filtered Gauss-Newton change [rad] of the faulty angles ``angle[bad]`` that brings the
+        modelled sole-to-sole vector to the measured one (see the module doc)."""
+        assert self.model is not None and self.data is not None
+        rpy, feet = np.asarray(meas.trunk_rpy_rad), np.asarray(meas.foot_position_m)
+        if not (np.isfinite(rpy).all() and np.isfinite(feet).all()):
+            rpy, feet = np.asarray(last.trunk_rpy_rad), np.asarray(last.foot_position_m)
+        rotation = pin.rpy.rpyToMatrix(*rpy)
+        q = np.concatenate([np.zeros(3), pin.Quaternion(rotation).coeffs(), angle])
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        left, right = self.sole_frames
+        error = data.oMf[left].translation - data.oMf[right].translation - (feet[0] - feet[1])
+        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        columns = 6 + np.flatnonzero(bad)
+        jac_left = pin.getFrameJacobian(model, data, left, lwa)[:3, columns]
+        jacobian = jac_left - pin.getFrameJacobian(model, data, right, lwa)[:3, columns]
+        normal = jacobian.T @ jacobian + FOOT_CORRECTION_DAMPING_M2 * np.eye(len(columns))
+        step = -np.linalg.solve(normal, jacobian.T @ error)
+        return min(self.dt_s / FOOT_CORRECTION_S, 1.0) * step
 
     @staticmethod
     def _substitute_load_cells(meas: Measurements, cells: np.ndarray) -> dict:

@@ -168,6 +168,7 @@ class Supervisor:
             self.limits.upper_rad,
             self.limits.velocity_rad_s,
             self.config.sensors,
+            model,
         )
         self.fall_alarm = FallAlarm(soles.half_length_m, soles.half_width_m, self.config.fall)
         self.state = SafetyState.NORMAL
@@ -207,6 +208,7 @@ class Supervisor:
             self.limits.upper_rad,
             self.limits.velocity_rad_s,
             self.config.sensors,
+            self.model,
         )
         self._raised.clear()
         self._hold = None

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -29,7 +30,7 @@ from controller.command_limits import POSITION_TOLERANCE_RAD, CommandLimits
 from controller.fall_alarm import FallAlarm
 from controller.gait import SLOW_REHABILITATION_GAIT, GaitParameters
 from controller.inner_loop import SoleLimits
-from controller.messages import JOINT_NAMES, Measurements
+from controller.messages import FOOT_NAMES, JOINT_NAMES, Measurements
 from controller.sensor_checks import SensorCheckLimits, SensorChecks
 from controller.settings import ControllerSettings
 from controller.supervisor import (
@@ -253,6 +254,50 @@ def test_a_dead_reckoned_encoder_follows_the_joint_rate_reference() -> None:
         clean = checks.sanitised(meas, rate)
     assert clean.joint_angle_rad[knee] == pytest.approx(good_angle + 7 * 0.5 * 0.001)
     assert clean.joint_velocity_rad_s[knee] == 0.5
+
+
+def test_a_faulty_encoder_is_brought_to_the_angle_the_foot_position_sensor_sees() -> None:
+    # The left knee keeps flexing at 0.5 rad/s after its encoder fails, while the rate reference
+    # says 0: dead reckoning stays at the last good angle, the foot correction follows the knee.
+    model, data = BODY.model, BODY.model.createData()
+    soles = [model.getFrameId(f"{name}_sole") for name in FOOT_NAMES]
+    knee = JOINT_NAMES.index("knee_l")
+    limits = CommandLimits(model)
+    corrected = SensorChecks(
+        0.001, WEIGHT_N, limits.lower_rad, limits.upper_rad, limits.velocity_rad_s, model=model
+    )
+    reckoned = _checks()
+    rng = np.random.default_rng(4)
+    q = BODY.neutral_standing()
+    rpy = pin.rpy.matrixToRpy(pin.Quaternion(q[3:7]).toRotationMatrix())
+    onset, speed = 100, 0.5
+    rates = []
+    for k, meas in enumerate(_stream(300)):
+        q[7 + knee] = BODY.neutral_standing()[7 + knee] + speed * 0.001 * max(k - onset, 0)
+        pin.framesForwardKinematics(model, data, q)
+        feet = np.array([data.oMf[f].translation for f in soles]) + 1e-3 * rng.normal(size=(2, 3))
+        angle = q[7:] + 1e-4 * rng.normal(size=12)  # encoder noise: a live encoder is not stale
+        velocity = 2e-3 * rng.normal(size=12)
+        velocity[knee] += speed if k > onset else 0.0
+        if k >= onset:
+            angle[knee] = velocity[knee] = np.nan
+        meas = replace(
+            meas,
+            joint_angle_rad=angle,
+            joint_velocity_rad_s=velocity,
+            foot_position_m=feet,
+            trunk_rpy_rad=rpy,
+        )
+        for checks in (corrected, reckoned):
+            checks.check(meas)
+        clean = corrected.sanitised(meas, np.zeros(12))
+        plain = reckoned.sanitised(meas, np.zeros(12))
+        rates.append(clean.joint_velocity_rad_s[knee])
+    truth = q[7 + knee]
+    assert plain.joint_angle_rad[knee] == pytest.approx(truth - 0.1, abs=1e-3), "dead reckoning"
+    # A filter of 20 ms on a ramp of 0.5 rad/s lags 0.01 rad.
+    assert abs(clean.joint_angle_rad[knee] - truth) < 0.02
+    assert np.mean(rates[-100:]) == pytest.approx(speed, abs=0.1)
 
 
 # -- fall alarm geometry ----------------------------------------------------------------------
@@ -500,12 +545,6 @@ def test_each_fault_kind_is_detected_in_closed_loop_within_its_bound_and_answere
 
 
 FALLS_AFTER = {
-    FaultKind.ENCODER_NAN: "measured with the knee hold, no load transfer and the 30 % shift of "
-    "the stop: the stop with the swing knee dead-reckoned from its rate reference falls; the fall "
-    "alarm fires 0.84 s after the fault and the trunk tilts 1 rad within 2 s",
-    FaultKind.ENCODER_STALE: "measured with the knee hold, no load transfer and the 30 % shift of "
-    "the stop: the stop with the swing ankle dead-reckoned from its rate reference lands the "
-    "foot tilted (a sole 15 cm up); the fall alarm fires 0.96 s after the fault",
     FaultKind.LOADCELL_STUCK: "measured with the knee hold, no load transfer and the 30 % shift "
     "of the stop: found 50 ms after the fault; the stop with the swing foot's load cell read as "
     "unloaded lands on the timeout; the fall alarm fires 1.03 s after the fault, the trunk tilts "
