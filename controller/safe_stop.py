@@ -66,6 +66,7 @@ FOOT_STOP_S = 0.25  # the swing foot comes to rest from its planned velocity in 
 MIN_DESCENT_S = 0.15
 BELOW_GROUND_M = 0.01  # the lowered foot aims this far below the stance sole: it lands pressing
 LANDED_S = 0.02  # the lowered foot must carry load this long (an impact alone bounces)
+LANDED_HEIGHT_M = 0.01  # ... with its sole centre this close to the ground [m]
 TOUCHDOWN_TIMEOUT_S = 0.3
 MIN_SWING_DOWN_S = 0.02  # no touchdown sooner: a foot that has just lifted still reads load
 SETTLE_S = 0.7
@@ -138,12 +139,23 @@ class StopPlan:
         v0 = self.velocity0_mps
         return self.capture_m - v0 / self.omega * decay, v0 * decay, -self.omega * v0 * decay
 
-    def next_stance(self, stance: Stance, load_fraction: tuple[float, float], t_s: float) -> Stance:
-        """The stance after this tick: the lowered foot's touchdown ends single stance."""
+    def next_stance(
+        self,
+        stance: Stance,
+        load_fraction: tuple[float, float],
+        soles_measured_m: np.ndarray,
+        t_s: float,
+    ) -> Stance:
+        """The stance after this tick: the lowered foot's touchdown ends single stance. A touchdown
+        needs the load and the sole (as the foot-position sensor sees it) within `LANDED_HEIGHT_M`
+        of the ground."""
         t = t_s - self.t0_s
         if stance.swing_foot >= 0:
-            loaded = t > MIN_SWING_DOWN_S and load_fraction[stance.swing_foot] > (
-                TOUCHDOWN_LOAD_FRACTION
+            swing = stance.swing_foot
+            ground = self.soles_m[1 - swing, 2]
+            down = float(soles_measured_m[swing][2]) - ground < LANDED_HEIGHT_M
+            loaded = (
+                t > MIN_SWING_DOWN_S and down and load_fraction[swing] > (TOUCHDOWN_LOAD_FRACTION)
             )
             if not loaded:
                 self.loaded_since_s = None

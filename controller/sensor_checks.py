@@ -23,9 +23,12 @@ reading without it: faulty EMG channels read 0 (the admittance velocity vanishes
 encoder reads its last angle advanced by the controller's joint-rate reference (dead reckoning)
 and that rate, corrected, when the checks have the body model, towards the angle that puts the
 two soles where the foot-position sensor sees them (`_foot_correction`), a faulty load cell
-reads no load (the stance machine then falls back on its timeouts; a substitute from m·g minus
-the other foot, tried first, read a swinging foot as landed whenever the stance foot's load
-dipped), and any other non-finite entry its last finite value. No NaN or Inf passes.
+reads the vertical force m·g minus the other foot's, its CoP at the sole centre (a faulty cell
+always leads to a safe stop, whose touchdown also needs the sole near the ground: without that
+condition the substitute read the lowered foot as landed whenever the stance foot's load
+dipped; reading no load instead made the stop land on its timeout and the estimator's CoP sit
+under the other foot, and the stop after a stuck swing-foot cell fell), and any other non-finite
+entry its last finite value. No NaN or Inf passes.
 
 The foot correction: the sole-to-sole vector in the world, R_IMU·(p_left(q) - p_right(q)), is
 a function of the 12 joint angles alone, and every joint lies on the chain between the soles;
@@ -264,15 +267,18 @@ class SensorChecks:
         step = -np.linalg.solve(normal, jacobian.T @ error)
         return min(self.dt_s / FOOT_CORRECTION_S, 1.0) * step
 
-    @staticmethod
-    def _substitute_load_cells(meas: Measurements, cells: np.ndarray) -> dict:
-        """Faulty load cells read zero force, torque and centre of pressure."""
+    def _substitute_load_cells(self, meas: Measurements, cells: np.ndarray) -> dict:
+        """Faulty load cells read zero torque and centre of pressure, and a vertical force of m·g
+        less the other foot's (zero when both are faulty or the other carries the weight)."""
         force = np.nan_to_num(np.array(meas.foot_force_n, dtype=float))
         torque = np.nan_to_num(np.array(meas.foot_torque_nm, dtype=float))
         cop = np.nan_to_num(np.array(meas.foot_cop_m, dtype=float))
         force[cells] = 0.0
         torque[cells] = 0.0
         cop[cells] = 0.0
+        if cells.sum() == 1:
+            faulty = int(np.flatnonzero(cells)[0])
+            force[faulty, 2] = max(self.weight_n - force[1 - faulty, 2], 0.0)
         return {
             "foot_force_n": _read_only(force),
             "foot_torque_nm": _read_only(torque),

@@ -399,7 +399,8 @@ class WalkingController:
         if self.stop is None:
             new = transition(self.stance, events)
         else:
-            new = self.stop.next_stance(self.stance, events.load_fraction, meas.t_s)
+            soles = np.asarray(meas.foot_position_m)
+            new = self.stop.next_stance(self.stance, events.load_fraction, soles, meas.t_s)
         if new is self.stance:
             return
         changed_leg = self.stance.swing_foot if new.swing_foot < 0 else new.swing_foot

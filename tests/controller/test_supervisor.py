@@ -204,7 +204,7 @@ def test_each_fault_is_found_within_its_bound_and_never_passed_on(kind: FaultKin
         assert checks.loadcell_faulty[0]
 
 
-def test_a_stuck_load_cell_needs_more_than_50_ms_and_then_reads_no_load() -> None:
+def test_a_stuck_load_cell_is_found_after_50_ms_and_reads_the_weight_less_the_other_foot() -> None:
     readings = _stream(80)
     checks = _checks()
     stuck = [
@@ -218,8 +218,10 @@ def test_a_stuck_load_cell_needs_more_than_50_ms_and_then_reads_no_load() -> Non
     found = [k for k, m in enumerate(stuck) if checks.check(m)]
     assert found == [51], "found on the first reading more than 50 ms after the last change"
     clean = checks.sanitised(stuck[-1], np.zeros(12))
-    assert np.all(clean.foot_force_n[0] == 0.0) and np.all(clean.foot_torque_nm[0] == 0.0)
-    assert np.array_equal(clean.foot_force_n[1], stuck[-1].foot_force_n[1])
+    other = stuck[-1].foot_force_n[1]
+    assert np.array_equal(clean.foot_force_n[0], [0.0, 0.0, WEIGHT_N - other[2]])
+    assert np.all(clean.foot_torque_nm[0] == 0.0) and np.all(clean.foot_cop_m[0] == 0.0)
+    assert np.array_equal(clean.foot_force_n[1], other)
 
 
 def test_loads_inconsistent_with_mg_are_found_after_their_duration() -> None:
@@ -544,23 +546,7 @@ def test_each_fault_kind_is_detected_in_closed_loop_within_its_bound_and_answere
     assert run["first_response"] == RESPONSE[sensor], run
 
 
-FALLS_AFTER = {
-    FaultKind.LOADCELL_STUCK: "measured with the knee hold, no load transfer and the 30 % shift "
-    "of the stop: found 50 ms after the fault; the stop with the swing foot's load cell read as "
-    "unloaded lands on the timeout; the fall alarm fires 1.03 s after the fault, the trunk tilts "
-    "1 rad within 2 s",
-}
-
-
-@pytest.mark.parametrize(
-    "kind",
-    [
-        pytest.param(k, marks=pytest.mark.xfail(strict=True, reason=FALLS_AFTER[k]))
-        if k in FALLS_AFTER
-        else k
-        for k in FaultKind
-    ],
-)
+@pytest.mark.parametrize("kind", list(FaultKind))
 def test_no_fall_and_no_fall_alarm_within_2_s_of_a_fault(
     kind: FaultKind, faulted: dict[str, dict[str, Any]]
 ) -> None:
