@@ -197,8 +197,10 @@ class WalkingController:
 
     def request_stop(self) -> None:
         """Stop safely from the next tick on: the plan is frozen and `StopPlan` takes over
-        (swing foot down where it is, COG to the middle of both feet, then standing)."""
+        (swing foot down where it is, COG to the middle of both feet, then standing) and the
+        load-transfer control is switched off (`controller.safe_stop`)."""
         self.stop_requested = True
+        self.disable_load_transfer()
 
     def disable_load_transfer(self) -> None:
         """Switch off the auxiliary force control (block 48): τ_aux stays zero from now on."""
@@ -400,7 +402,8 @@ class WalkingController:
         if self.stop is None:
             new = transition(self.stance, events)
         else:
-            new = self.stop.next_stance(self.stance, events.load_fraction, meas.t_s)
+            soles = np.asarray(meas.foot_position_m)
+            new = self.stop.next_stance(self.stance, events.load_fraction, soles, meas.t_s)
         if new is self.stance:
             return
         changed_leg = self.stance.swing_foot if new.swing_foot < 0 else new.swing_foot
@@ -455,6 +458,8 @@ class WalkingController:
         knee_error = self.knees.update(knee_angles)
         knee_rows = _knee_rows(basis.partition.independent)
         knee_target = np.asarray(ref.knee_nominal_velocity_rad_s) + g.knee_deterrent * knee_error
+        if self.stop is not None:
+            knee_target = self.stop.knee_rates(knee_angles, swing >= 0, g.knee_deterrent)
         weight = self.settings.knee_weight * knee_row_activation(knee_angles)
         tasks.extend(self._unpowered_rows(basis, est))
         tasks.append(TaskRows("knees", knee_rows, knee_target, weight))

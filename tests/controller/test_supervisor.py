@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -29,7 +30,7 @@ from controller.command_limits import POSITION_TOLERANCE_RAD, CommandLimits
 from controller.fall_alarm import FallAlarm
 from controller.gait import SLOW_REHABILITATION_GAIT, GaitParameters
 from controller.inner_loop import SoleLimits
-from controller.messages import JOINT_NAMES, Measurements
+from controller.messages import FOOT_NAMES, JOINT_NAMES, Measurements
 from controller.sensor_checks import SensorCheckLimits, SensorChecks
 from controller.settings import ControllerSettings
 from controller.supervisor import (
@@ -203,7 +204,7 @@ def test_each_fault_is_found_within_its_bound_and_never_passed_on(kind: FaultKin
         assert checks.loadcell_faulty[0]
 
 
-def test_a_stuck_load_cell_needs_more_than_50_ms_and_then_reads_no_load() -> None:
+def test_a_stuck_load_cell_is_found_after_50_ms_and_reads_the_weight_less_the_other_foot() -> None:
     readings = _stream(80)
     checks = _checks()
     stuck = [
@@ -217,8 +218,10 @@ def test_a_stuck_load_cell_needs_more_than_50_ms_and_then_reads_no_load() -> Non
     found = [k for k, m in enumerate(stuck) if checks.check(m)]
     assert found == [51], "found on the first reading more than 50 ms after the last change"
     clean = checks.sanitised(stuck[-1], np.zeros(12))
-    assert np.all(clean.foot_force_n[0] == 0.0) and np.all(clean.foot_torque_nm[0] == 0.0)
-    assert np.array_equal(clean.foot_force_n[1], stuck[-1].foot_force_n[1])
+    other = stuck[-1].foot_force_n[1]
+    assert np.array_equal(clean.foot_force_n[0], [0.0, 0.0, WEIGHT_N - other[2]])
+    assert np.all(clean.foot_torque_nm[0] == 0.0) and np.all(clean.foot_cop_m[0] == 0.0)
+    assert np.array_equal(clean.foot_force_n[1], other)
 
 
 def test_loads_inconsistent_with_mg_are_found_after_their_duration() -> None:
@@ -253,6 +256,50 @@ def test_a_dead_reckoned_encoder_follows_the_joint_rate_reference() -> None:
         clean = checks.sanitised(meas, rate)
     assert clean.joint_angle_rad[knee] == pytest.approx(good_angle + 7 * 0.5 * 0.001)
     assert clean.joint_velocity_rad_s[knee] == 0.5
+
+
+def test_a_faulty_encoder_is_brought_to_the_angle_the_foot_position_sensor_sees() -> None:
+    # The left knee keeps flexing at 0.5 rad/s after its encoder fails, while the rate reference
+    # says 0: dead reckoning stays at the last good angle, the foot correction follows the knee.
+    model, data = BODY.model, BODY.model.createData()
+    soles = [model.getFrameId(f"{name}_sole") for name in FOOT_NAMES]
+    knee = JOINT_NAMES.index("knee_l")
+    limits = CommandLimits(model)
+    corrected = SensorChecks(
+        0.001, WEIGHT_N, limits.lower_rad, limits.upper_rad, limits.velocity_rad_s, model=model
+    )
+    reckoned = _checks()
+    rng = np.random.default_rng(4)
+    q = BODY.neutral_standing()
+    rpy = pin.rpy.matrixToRpy(pin.Quaternion(q[3:7]).toRotationMatrix())
+    onset, speed = 100, 0.5
+    rates = []
+    for k, meas in enumerate(_stream(300)):
+        q[7 + knee] = BODY.neutral_standing()[7 + knee] + speed * 0.001 * max(k - onset, 0)
+        pin.framesForwardKinematics(model, data, q)
+        feet = np.array([data.oMf[f].translation for f in soles]) + 1e-3 * rng.normal(size=(2, 3))
+        angle = q[7:] + 1e-4 * rng.normal(size=12)  # encoder noise: a live encoder is not stale
+        velocity = 2e-3 * rng.normal(size=12)
+        velocity[knee] += speed if k > onset else 0.0
+        if k >= onset:
+            angle[knee] = velocity[knee] = np.nan
+        meas = replace(
+            meas,
+            joint_angle_rad=angle,
+            joint_velocity_rad_s=velocity,
+            foot_position_m=feet,
+            trunk_rpy_rad=rpy,
+        )
+        for checks in (corrected, reckoned):
+            checks.check(meas)
+        clean = corrected.sanitised(meas, np.zeros(12))
+        plain = reckoned.sanitised(meas, np.zeros(12))
+        rates.append(clean.joint_velocity_rad_s[knee])
+    truth = q[7 + knee]
+    assert plain.joint_angle_rad[knee] == pytest.approx(truth - 0.1, abs=1e-3), "dead reckoning"
+    # A filter of 20 ms on a ramp of 0.5 rad/s lags 0.01 rad.
+    assert abs(clean.joint_angle_rad[knee] - truth) < 0.02
+    assert np.mean(rates[-100:]) == pytest.approx(speed, abs=0.1)
 
 
 # -- fall alarm geometry ----------------------------------------------------------------------
@@ -442,13 +489,6 @@ def test_a_safe_stop_from_any_phase_keeps_every_limit_and_does_not_fall_within_2
         assert [kind for _, kind in stop["events"]][:1] == ["stop"], stop
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured: two stops of the 20, requested late in a single stance (4.84 s and 5.84 s), "
-    "do not end on both feet: at 4.84 s the fall alarm fires 1.46 s after the request and a foot "
-    "is 14 cm up at 2 s, at 5.84 s a foot is still 17 cm up; the 18 others end with both soles "
-    "within 1 cm of the ground",
-)
 def test_a_safe_stop_from_any_phase_ends_on_both_feet_without_a_fall_alarm(
     stops: list[dict[str, Any]],
 ) -> None:
@@ -459,12 +499,6 @@ def test_a_safe_stop_from_any_phase_ends_on_both_feet_without_a_fall_alarm(
         assert "fall" not in [kind for _, kind in stop["events"]], stop
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured: 15 of the 20 stops of the second stride are at rest (standing, every joint "
-    "under 0.1 rad/s) within 1.5 s, 18 within 2 s; stops requested early in a swing, whose foot "
-    "is carried forward from behind, take 1.56-1.66 s",
-)
 def test_a_safe_stop_from_any_phase_is_at_rest_within_1_5_s(stops: list[dict[str, Any]]) -> None:
     late = [s["t0_s"] for s in stops if s.get("stopped_after_s", np.inf) > 1.5]
     assert late == []
@@ -512,26 +546,7 @@ def test_each_fault_kind_is_detected_in_closed_loop_within_its_bound_and_answere
     assert run["first_response"] == RESPONSE[sensor], run
 
 
-FALLS_AFTER = {
-    FaultKind.ENCODER_NAN: "measured since the single-stance ZMP offset of issue 4: the stop with "
-    "the swing knee dead-reckoned from its rate reference sinks; the fall alarm fires 0.82 s after "
-    "the fault (COG 0.169 m low) and the body falls 1.75 s after it",
-    FaultKind.ENCODER_STALE: "measured: the stop with the swing ankle dead-reckoned from its rate "
-    "reference lands the foot tilted; the body falls 0.8 s after the fault",
-    FaultKind.LOADCELL_STUCK: "measured: the stop with the swing foot's load cell read as unloaded "
-    "lands on the timeout; the fall alarm fires 1.5 s after the fault and the body falls later",
-}
-
-
-@pytest.mark.parametrize(
-    "kind",
-    [
-        pytest.param(k, marks=pytest.mark.xfail(strict=True, reason=FALLS_AFTER[k]))
-        if k in FALLS_AFTER
-        else k
-        for k in FaultKind
-    ],
-)
+@pytest.mark.parametrize("kind", list(FaultKind))
 def test_no_fall_and_no_fall_alarm_within_2_s_of_a_fault(
     kind: FaultKind, faulted: dict[str, dict[str, Any]]
 ) -> None:
