@@ -197,8 +197,8 @@ class WalkingController:
 
     def request_stop(self) -> None:
         """Stop safely from the next tick on: the plan is frozen and `StopPlan` takes over
-        (swing foot down where it is, COG to the middle of both feet, then standing) and the
-        load-transfer control is switched off (`controller.safe_stop`)."""
+        (the swing foot put down, the COG brought to rest between the soles, then standing) and
+        the load-transfer control is switched off (`controller.safe_stop`)."""
         self.stop_requested = True
         self.disable_load_transfer()
 
