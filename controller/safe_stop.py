@@ -182,11 +182,10 @@ class StopPlan:
         """(2,) offset [m] and its rate [m/s] that move the COG's resting point, ξ, along the
         line between the soles until each sole carries `MIN_SHARE` of the weight, over `SHIFT_S`
         from t = 0 [s] (the touchdown)."""
-        left, right = self.soles_m[0, :2], self.soles_m[1, :2]
-        axis = left - right
-        fraction = self._fraction_on_left(self.capture_m[:2])
         if self.swing < 0:  # requested on both feet: the walk's own load split
             return np.zeros(2), np.zeros(2)
+        axis = self.soles_m[0, :2] - self.soles_m[1, :2]
+        fraction = self._fraction_on_left(self.capture_m[:2])
         wanted = min(max(fraction, MIN_SHARE), 1.0 - MIN_SHARE)
         s, rate = smoothstep(t / SHIFT_S)
         offset = (wanted - fraction) * axis

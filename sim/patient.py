@@ -289,12 +289,15 @@ class Patient:
         position = min(phase, 1.0) * (len(pattern) - 1)
         i = min(int(position), len(pattern) - 2)
         f = position - i
-        torque = (1.0 - f) * pattern[i] + f * pattern[i + 1]
+
+        def at(table: np.ndarray) -> np.ndarray:
+            return (1.0 - f) * table[i] + f * table[i + 1]
+
+        torque = at(pattern)
         torque *= amplitude * self._effort[leg]
-        if not swinging:
-            intent, rate = self._intent[leg], self._intent_rate[leg]
-            torque += self._stiffness[leg] * ((1.0 - f) * intent[i] + f * intent[i + 1] - angle_rad)
-            torque += self._damping[leg] * ((1.0 - f) * rate[i] + f * rate[i + 1] - rate_rad_s)
         if swinging:
             torque[self._hip_y] *= self.profile.intended_step_ratio
+        else:
+            torque += self._stiffness[leg] * (at(self._intent[leg]) - angle_rad)
+            torque += self._damping[leg] * (at(self._intent_rate[leg]) - rate_rad_s)
         return torque

@@ -16,7 +16,8 @@ from sessions.trial import TrialConfig, run_trial
 
 pytestmark = pytest.mark.slow
 
-BODY_WEIGHT_N = (75.0 + 45.0) * 9.81
+DEFAULTS = TrialConfig()
+BODY_WEIGHT_N = (DEFAULTS.patient_mass_kg + DEFAULTS.exo_mass_kg) * 9.81  # patient + exoskeleton
 
 
 @pytest.mark.xfail(
