@@ -13,9 +13,11 @@ Per tick, in a fixed order:
    in near the straight knee (claim 12), and after each phase switch θ̇_ind_ref is blended from
    the previous joint rates over `PHASE_BLEND_S`;
 5. inner loop (blocks 22-25): admittance velocity (Y stiffened near the equilibrium boundary,
-   `controller.stiffening`), velocity PI (the swing leg at a multiple of
-   the gains), constrained inverse dynamics whose accelerations and sole wrenches are kept
-   feasible (compressive, CoP inside the sole, inside the friction pyramid) by a small QP;
+   `controller.stiffening`; while walking on the patient's τ_EMG beyond the previous ticks'
+   inverse-dynamics torque, `controller.admittance.PatientIntent`), velocity PI (the swing leg
+   at a multiple of the gains), constrained inverse dynamics whose accelerations and sole
+   wrenches are kept feasible (compressive, CoP inside the sole, inside the friction pyramid)
+   by a small QP;
 6. auxiliary force control of the load transfer on the dependent joints (block 48).
 
 Tasks: single stance: COG x y z, trunk roll pitch yaw, swing-sole position and orientation
@@ -60,7 +62,7 @@ from functools import cache
 import numpy as np
 import pinocchio as pin
 
-from controller.admittance import admittance_velocity
+from controller.admittance import PatientIntent, admittance_velocity
 from controller.estimator import GRAVITY_MPS2, Estimate, Estimator
 from controller.extended_jacobian import TaskRows, solve_extended
 from controller.force_transfer import LoadTransferControl
@@ -163,6 +165,7 @@ class WalkingController:
         self.unpowered = tuple(sorted(unpowered))
         usable = soles.usable_fraction
         self.stiffening = Stiffening(usable * soles.half_length_m, usable * soles.half_width_m)
+        self.patient_intent = PatientIntent(dt_s, N_JOINTS)
         self.gait = gait
         self.settings = settings
         self.dt_s = dt_s
@@ -284,7 +287,9 @@ class WalkingController:
             est.kin.sole_rotation,
         )
         admittance = self.settings.admittance * stiffening
-        v_patient = admittance_velocity(admittance, meas.emg_torque_nm, basis)
+        walking = self.stance in (Stance.DOUBLE, Stance.SINGLE_LEFT, Stance.SINGLE_RIGHT)
+        intent = self.patient_intent.intent(meas.emg_torque_nm, walking)
+        v_patient = admittance_velocity(admittance, intent, basis)
         swing = self.stance.swing_foot
         swing_joints = self._leg_joints(swing) if swing >= 0 else ()
         accel = self.velocity_loop.acceleration(
@@ -295,6 +300,7 @@ class WalkingController:
         tau, wrench, accel_correction = inverse_dynamics(
             est.kin, basis, accel, share, self.soles, swing_joints, given
         )
+        self.patient_intent.observe(tau)
         tau_aux, share_error = self.load_transfer.update(est.kin, basis, est.vertical_load_n, share)
         damping = dependent_damping(basis, self.gains.inner, velocity_ref, est.v)
         tau = tau + tau_aux + damping - meas.emg_torque_nm
@@ -322,6 +328,7 @@ class WalkingController:
                 "acceleration_correction_rad_s2": accel_correction,
                 "admittance_rad_per_s_nm": admittance,
                 "patient_velocity_rad_s": _on_all_joints(v_patient, basis),
+                "patient_intent_torque_nm": intent,
                 "stiffening_engaged": float(self.stiffening.engaged),
                 "capture_point_margin_est_m": self.stiffening.margin_m,
                 "stiffening_events": float(len(self.stiffening.events)),

@@ -28,12 +28,15 @@ SLOW = SLOW_REHABILITATION_GAIT
 STAND_S = 2.0  # the walking controller's initial rest
 ONSET_S = 1.0  # the patient starts pushing (after the controller's 1 s start blend)
 WINDOW = slice(1500, 2000)  # [1.5 s, 2.0 s): the velocity loop has settled on the admittance
-# rad/(s·N·m): 0.1 rad/s for the strong leg's ~100 N·m. The largest Y the 10-stride hemiparetic
-# walk survives: at 0.003 it falls at 7.3 s, at 0.01 too (issue 5 open). At this Y the patient's
-# share of the work is within the stride-to-stride spread of Y = 0 (0.260 vs 0.271 with the
-# stance impedance; 0.307 vs 0.330 before it, sign changing with unrelated controller changes),
-# so the issue's "larger at the larger Y" is not asserted.
-SMALL_Y = 0.001
+# rad/(s·N·m): the largest Y measured that the 10-stride hemiparetic walk survives, now that
+# the admittance yields while walking only to the τ_EMG beyond the torque the planned motion
+# needs (`controller.admittance`); yielding to all of τ_EMG it fell from 0.002 (7.0 s). At
+# 0.0075 it falls at 5.7 s, at 0.01 at 4.2 s (in or after the weak left leg's first stance,
+# after the full yield of the initial rest to the patient's hold against the weight shift). The
+# patient's share of the work at this Y, 0.278 against 0.271 at Y = 0, is within the spread
+# unrelated controller changes gave it before (0.260 vs 0.271 at 0.001), so the issue's
+# "larger at the larger Y" is not asserted.
+SMALL_Y = 0.005
 PUSHING_JOINT = "ankle_y_l"
 PUSH_NM = 20.0
 
