@@ -23,12 +23,19 @@ the issue's acceptance asks for θ̇ = Y·τ_EMG (a push in quiet standing moves
 though the 20 N·m ankle push of the test is below the 30 N·m its posture demands): there all of
 τ_EMG is intent.
 
-Measured (10 strides `hemiparetic-left`, slow gait, seed 1): walks at Y = 0.005 (patient work
-fraction 0.278, 0.271 at Y = 0), falls at 0.0075 (5.7 s) and 0.01 (4.2 s), both in or after the
-weak left leg's first stance: the initial rest's full yield follows the patient's hold of the
-standing posture against the weight shift (0.14-0.2 rad/s). The intent rule itself yields
-little: the patient's torques are a fraction of the normal gait's, mostly below the demand, so
-the work share hardly grows with Y; that is the cost of not yielding to the carrying torques.
+Measured (10 strides `hemiparetic-left`, slow gait): at Y = 0.003 the walk survives for seeds
+1-3 and the patient's work fraction grows from 0.271 / 0.269 / 0.263 at Y = 0 to 0.292 / 0.283 /
+0.285 (its positive work from 545 J to 571 J, seed 1). Not higher: at 0.005 seed 1 walks (0.278)
+but seed 2 falls at 5.7 s, at 0.0075 seed 1 falls at 5.7 s and at 0.01 at 4.2 s, in or after the
+weak left leg's first stance. What breaks those is the standing rule: before the first step the
+patient holds its posture against the planned weight shift, all of that hold is yielded to
+(0.1-0.2 rad/s), and the walk starts off its plan (with the walking rule in the initial rest as
+well, seed 2 walks at 0.005, 0.284, but then the acceptance's standing push, 20 N·m against the
+some 30 N·m its ankle's posture demands, would not be yielded to). The walking rule itself
+yields to little: the patient's torques are a fraction of the normal gait's and mostly below the
+demand; of the extra patient work a yield to all of τ_EMG would bring (open loop, Y = 0.005,
+seed 1), 71 % is in the stance hip_x and 17 % in the stance ankle_y, the torques that carry the
+body.
 """
 
 from __future__ import annotations

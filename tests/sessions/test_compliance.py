@@ -28,15 +28,17 @@ SLOW = SLOW_REHABILITATION_GAIT
 STAND_S = 2.0  # the walking controller's initial rest
 ONSET_S = 1.0  # the patient starts pushing (after the controller's 1 s start blend)
 WINDOW = slice(1500, 2000)  # [1.5 s, 2.0 s): the velocity loop has settled on the admittance
-# rad/(s·N·m): the largest Y measured that the 10-stride hemiparetic walk survives, now that
-# the admittance yields while walking only to the τ_EMG beyond the torque the planned motion
-# needs (`controller.admittance`); yielding to all of τ_EMG it fell from 0.002 (7.0 s). At
-# 0.0075 it falls at 5.7 s, at 0.01 at 4.2 s (in or after the weak left leg's first stance,
-# after the full yield of the initial rest to the patient's hold against the weight shift). The
-# patient's share of the work at this Y, 0.278 against 0.271 at Y = 0, is within the spread
-# unrelated controller changes gave it before (0.260 vs 0.271 at 0.001), so the issue's
-# "larger at the larger Y" is not asserted.
-SMALL_Y = 0.005
+# rad/(s·N·m): a Y the 10-stride hemiparetic walk survives for seeds 1-3 now that the admittance
+# yields while walking only to the τ_EMG beyond the torque the planned motion needs
+# (`controller.admittance`); yielding to all of τ_EMG it fell from 0.002 (7.0 s, seed 1).
+# Measured patient_work_fraction at Y = 0 / 0.003: seed 1 0.271 / 0.292, seed 2 0.269 / 0.283,
+# seed 3 0.263 / 0.285 (the patient's positive work 545 J / 571 J at seed 1). Higher Y is not
+# safe yet: at 0.005 seed 1 walks (0.278) but seed 2 falls at 5.7 s, at 0.0075 seed 1 falls at
+# 5.7 s, at 0.01 at 4.2 s, in or after the weak left leg's first stance: standing, all of τ_EMG
+# is yielded to, here the patient's hold of its posture against the weight shift before the
+# first step (0.1-0.2 rad/s), and the walk starts off its plan.
+MODERATE_Y = 0.003
+WORK_SHARE_GAIN = 0.01  # asserted growth of the work fraction; measured 0.014-0.022
 PUSHING_JOINT = "ankle_y_l"
 PUSH_NM = 20.0
 
@@ -120,7 +122,7 @@ def test_a_patient_pushing_to_the_heels_triggers_stiffening_before_any_fall(tmp_
 @pytest.fixture(scope="module")
 def hemiparetic_walks(tmp_path_factory) -> dict[float, tuple[TrialResult, Recording]]:
     walks = {}
-    for y in (0.0, SMALL_Y):
+    for y in (0.0, MODERATE_Y):
         config = TrialConfig(
             scenario="walk",
             gait=SLOW.model_copy(update={"strides": 10}),
@@ -132,11 +134,15 @@ def hemiparetic_walks(tmp_path_factory) -> dict[float, tuple[TrialResult, Record
     return walks
 
 
-def test_hemiparetic_left_walks_ten_strides_at_y_0_and_at_a_small_y(hemiparetic_walks) -> None:
+def test_hemiparetic_left_walks_ten_strides_at_y_0_and_at_a_moderate_y(hemiparetic_walks) -> None:
     for result, _ in hemiparetic_walks.values():
         assert not result.fell, result.metrics["fall_reason"]
         assert result.metrics["strides_completed"] == 10
         assert result.metrics["patient_work_fraction"] > 0.1
+    stiff, compliant = (hemiparetic_walks[y][0].metrics for y in (0.0, MODERATE_Y))
+    gain = compliant["patient_work_fraction"] - stiff["patient_work_fraction"]
+    assert gain > WORK_SHARE_GAIN
+    assert compliant["patient_positive_work_j"] > stiff["patient_positive_work_j"]
 
 
 def _emg_error_fraction(frequency_hz: float) -> float:
