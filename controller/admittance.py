@@ -18,24 +18,21 @@ that demand and up to its size serves the plan, the rest (more than the demand, 
 is yielded to. The demand is the inverse dynamics' joint torque of the previous ticks through
 the EMG envelope's own filter (two first-order low-passes at `DEFAULT_CUTOFF_HZ`), so both
 sides of the comparison have the same lag and the demand's tick-to-tick ripple (some 40 N·m)
-does not pass for intent. Standing, before the first lift-off and after the last touchdown,
-the issue's acceptance asks for θ̇ = Y·τ_EMG (a push in quiet standing moves the joint at Y·τ,
-though the 20 N·m ankle push of the test is below the 30 N·m its posture demands): there all of
-τ_EMG is intent.
+does not pass for intent. Standing, before the plan's first step (which begins with the weight
+shift onto the first stance foot) and once the controller stands again, the issue's acceptance
+asks for θ̇ = Y·τ_EMG (a push in quiet standing moves the joint at Y·τ, though the 20 N·m ankle
+push of the test is below the some 30 N·m its posture demands): there all of τ_EMG is intent.
 
-Measured (10 strides `hemiparetic-left`, slow gait): at Y = 0.003 the walk survives for seeds
-1-3 and the patient's work fraction grows from 0.271 / 0.269 / 0.263 at Y = 0 to 0.292 / 0.283 /
-0.285 (its positive work from 545 J to 571 J, seed 1). Not higher: at 0.005 seed 1 walks (0.278)
-but seed 2 falls at 5.7 s, at 0.0075 seed 1 falls at 5.7 s and at 0.01 at 4.2 s, in or after the
-weak left leg's first stance. What breaks those is the standing rule: before the first step the
-patient holds its posture against the planned weight shift, all of that hold is yielded to
-(0.1-0.2 rad/s), and the walk starts off its plan (with the walking rule in the initial rest as
-well, seed 2 walks at 0.005, 0.284, but then the acceptance's standing push, 20 N·m against the
-some 30 N·m its ankle's posture demands, would not be yielded to). The walking rule itself
-yields to little: the patient's torques are a fraction of the normal gait's and mostly below the
-demand; of the extra patient work a yield to all of τ_EMG would bring (open loop, Y = 0.005,
-seed 1), 71 % is in the stance hip_x and 17 % in the stance ankle_y, the torques that carry the
-body.
+Measured (10 strides `hemiparetic-left`, slow gait, seeds 1 / 2 / 3): patient work fraction
+0.271 / 0.269 / 0.263 at Y = 0, 0.290 / 0.282 / 0.295 at Y = 0.003 (the patient's positive work
+545 J and 564 J at seed 1), 0.274 / 0.285 / 0.275 at Y = 0.005, all walking; at 0.0075 seed 1
+falls at 4.7 s and at 0.01 at 4.2 s, in or after the weak left leg's first stance. The standing
+rule takes its share: before the first step the patient holds its posture against the plan's
+start (0.1-0.2 rad/s yielded); ending the standing rule at the first lift-off instead of the
+first step, seed 2 fell at 5.7 s at Y = 0.005. The walking rule itself yields to little: the
+patient's torques are a fraction of the normal gait's and mostly below the demand; of the extra
+patient work a yield to all of τ_EMG would bring (open loop, Y = 0.005, seed 1), 71 % is in the
+stance hip_x and 17 % in the stance ankle_y, the torques that carry the body.
 """
 
 from __future__ import annotations

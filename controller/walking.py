@@ -287,7 +287,7 @@ class WalkingController:
             est.kin.sole_rotation,
         )
         admittance = self.settings.admittance * stiffening
-        walking = self.stance in (Stance.DOUBLE, Stance.SINGLE_LEFT, Stance.SINGLE_RIGHT)
+        walking = ref.step_index >= 0 and self.stance is not Stance.STANDING
         intent = self.patient_intent.intent(meas.emg_torque_nm, walking)
         v_patient = admittance_velocity(admittance, intent, basis)
         swing = self.stance.swing_foot

@@ -28,17 +28,15 @@ SLOW = SLOW_REHABILITATION_GAIT
 STAND_S = 2.0  # the walking controller's initial rest
 ONSET_S = 1.0  # the patient starts pushing (after the controller's 1 s start blend)
 WINDOW = slice(1500, 2000)  # [1.5 s, 2.0 s): the velocity loop has settled on the admittance
-# rad/(s·N·m): a Y the 10-stride hemiparetic walk survives for seeds 1-3 now that the admittance
-# yields while walking only to the τ_EMG beyond the torque the planned motion needs
-# (`controller.admittance`); yielding to all of τ_EMG it fell from 0.002 (7.0 s, seed 1).
-# Measured patient_work_fraction at Y = 0 / 0.003: seed 1 0.271 / 0.292, seed 2 0.269 / 0.283,
-# seed 3 0.263 / 0.285 (the patient's positive work 545 J / 571 J at seed 1). Higher Y is not
-# safe yet: at 0.005 seed 1 walks (0.278) but seed 2 falls at 5.7 s, at 0.0075 seed 1 falls at
-# 5.7 s, at 0.01 at 4.2 s, in or after the weak left leg's first stance: standing, all of τ_EMG
-# is yielded to, here the patient's hold of its posture against the weight shift before the
-# first step (0.1-0.2 rad/s), and the walk starts off its plan.
+# rad/(s·N·m): the admittance yields while walking only to the τ_EMG beyond the torque the
+# planned motion needs (`controller.admittance`); yielding to all of τ_EMG the 10-stride
+# hemiparetic walk fell from Y = 0.002 (7.0 s, seed 1). Measured patient_work_fraction, seeds
+# 1 / 2 / 3: 0.271 / 0.269 / 0.263 at Y = 0, 0.290 / 0.282 / 0.295 at 0.003 (the patient's
+# positive work 545 J / 564 J at seed 1), 0.274 / 0.285 / 0.275 at 0.005, all walking; at
+# 0.0075 seed 1 falls at 4.7 s, at 0.01 at 4.2 s. 0.005 walks but its gain at seed 1 (0.003) is
+# within the spread of Y = 0 over seeds, so the growth is asserted at 0.003.
 MODERATE_Y = 0.003
-WORK_SHARE_GAIN = 0.01  # asserted growth of the work fraction; measured 0.014-0.022
+WORK_SHARE_GAIN = 0.01  # asserted growth of the work fraction; measured 0.013-0.032
 PUSHING_JOINT = "ankle_y_l"
 PUSH_NM = 20.0
 
