@@ -29,10 +29,12 @@ Measured (10 strides `hemiparetic-left`, slow gait, seeds 1 / 2 / 3): patient wo
 falls at 4.7 s and at 0.01 at 4.2 s, in or after the weak left leg's first stance. The standing
 rule takes its share: before the first step the patient holds its posture against the plan's
 start (0.1-0.2 rad/s yielded); ending the standing rule at the first lift-off instead of the
-first step, seed 2 fell at 5.7 s at Y = 0.005. The walking rule itself yields to little: the
-patient's torques are a fraction of the normal gait's and mostly below the demand; of the extra
-patient work a yield to all of τ_EMG would bring (open loop, Y = 0.005, seed 1), 71 % is in the
-stance hip_x and 17 % in the stance ankle_y, the torques that carry the body.
+first step, seed 2 fell at 5.7 s at Y = 0.005; with the walking rule in the whole initial rest,
+seed 1 still falls at 0.01 (4.7 s), as the hold opposes the demand and that rule yields to it
+too. The walking rule itself yields to little: the patient's torques are a fraction of the
+normal gait's and mostly below the demand; of the extra patient work a yield to all of τ_EMG
+would bring (open loop, Y = 0.005, seed 1), 71 % is in the stance hip_x and 17 % in the stance
+ankle_y, the torques that carry the body.
 """
 
 from __future__ import annotations
