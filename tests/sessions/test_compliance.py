@@ -28,12 +28,15 @@ SLOW = SLOW_REHABILITATION_GAIT
 STAND_S = 2.0  # the walking controller's initial rest
 ONSET_S = 1.0  # the patient starts pushing (after the controller's 1 s start blend)
 WINDOW = slice(1500, 2000)  # [1.5 s, 2.0 s): the velocity loop has settled on the admittance
-# rad/(s·N·m): 0.1 rad/s for the strong leg's ~100 N·m. The largest Y the 10-stride hemiparetic
-# walk survives: at 0.003 it falls at 7.3 s, at 0.01 too (issue 5 open). At this Y the patient's
-# share of the work is within the stride-to-stride spread of Y = 0 (0.260 vs 0.271 with the
-# stance impedance; 0.307 vs 0.330 before it, sign changing with unrelated controller changes),
-# so the issue's "larger at the larger Y" is not asserted.
-SMALL_Y = 0.001
+# rad/(s·N·m): the admittance yields while walking only to the τ_EMG beyond the torque the
+# planned motion needs (`controller.admittance`); yielding to all of τ_EMG the 10-stride
+# hemiparetic walk fell from Y = 0.002 (7.0 s, seed 1). Measured patient_work_fraction, seeds
+# 1 / 2 / 3: 0.271 / 0.269 / 0.263 at Y = 0, 0.290 / 0.282 / 0.295 at 0.003 (the patient's
+# positive work 545 J / 564 J at seed 1), 0.274 / 0.285 / 0.275 at 0.005, all walking; at
+# 0.0075 seed 1 falls at 4.7 s, at 0.01 at 4.2 s. 0.005 walks but its gain at seed 1 (0.003) is
+# within the spread of Y = 0 over seeds, so the growth is asserted at 0.003.
+MODERATE_Y = 0.003
+WORK_SHARE_GAIN = 0.01  # asserted growth of the work fraction; measured 0.013-0.032
 PUSHING_JOINT = "ankle_y_l"
 PUSH_NM = 20.0
 
@@ -117,7 +120,7 @@ def test_a_patient_pushing_to_the_heels_triggers_stiffening_before_any_fall(tmp_
 @pytest.fixture(scope="module")
 def hemiparetic_walks(tmp_path_factory) -> dict[float, tuple[TrialResult, Recording]]:
     walks = {}
-    for y in (0.0, SMALL_Y):
+    for y in (0.0, MODERATE_Y):
         config = TrialConfig(
             scenario="walk",
             gait=SLOW.model_copy(update={"strides": 10}),
@@ -129,11 +132,15 @@ def hemiparetic_walks(tmp_path_factory) -> dict[float, tuple[TrialResult, Record
     return walks
 
 
-def test_hemiparetic_left_walks_ten_strides_at_y_0_and_at_a_small_y(hemiparetic_walks) -> None:
+def test_hemiparetic_left_walks_ten_strides_at_y_0_and_at_a_moderate_y(hemiparetic_walks) -> None:
     for result, _ in hemiparetic_walks.values():
         assert not result.fell, result.metrics["fall_reason"]
         assert result.metrics["strides_completed"] == 10
         assert result.metrics["patient_work_fraction"] > 0.1
+    stiff, compliant = (hemiparetic_walks[y][0].metrics for y in (0.0, MODERATE_Y))
+    gain = compliant["patient_work_fraction"] - stiff["patient_work_fraction"]
+    assert gain > WORK_SHARE_GAIN
+    assert compliant["patient_positive_work_j"] > stiff["patient_positive_work_j"]
 
 
 def _emg_error_fraction(frequency_hz: float) -> float:
