@@ -23,18 +23,8 @@ shift onto the first stance foot) and once the controller stands again, the issu
 asks for θ̇ = Y·τ_EMG (a push in quiet standing moves the joint at Y·τ, though the 20 N·m ankle
 push of the test is below the some 30 N·m its posture demands): there all of τ_EMG is intent.
 
-Measured (10 strides `hemiparetic-left`, slow gait, seeds 1 / 2 / 3): patient work fraction
-0.271 / 0.269 / 0.263 at Y = 0, 0.290 / 0.282 / 0.295 at Y = 0.003 (the patient's positive work
-545 J and 564 J at seed 1), 0.274 / 0.285 / 0.275 at Y = 0.005, all walking; at 0.0075 seed 1
-falls at 4.7 s and at 0.01 at 4.2 s, in or after the weak left leg's first stance. The standing
-rule takes its share: before the first step the patient holds its posture against the plan's
-start (0.1-0.2 rad/s yielded); ending the standing rule at the first lift-off instead of the
-first step, seed 2 fell at 5.7 s at Y = 0.005; with the walking rule in the whole initial rest,
-seed 1 still falls at 0.01 (4.7 s), as the hold opposes the demand and that rule yields to it
-too. The walking rule itself yields to little: the patient's torques are a fraction of the
-normal gait's and mostly below the demand; of the extra patient work a yield to all of τ_EMG
-would bring (open loop, Y = 0.005, seed 1), 71 % is in the stance hip_x and 17 % in the stance
-ankle_y, the torques that carry the body.
+What this admits, and what it does not yet (Y = 0.0075 and up fall), is measured in the
+README's issue-5 paragraph.
 """
 
 from __future__ import annotations
