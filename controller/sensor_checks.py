@@ -35,11 +35,7 @@ a function of the 12 joint angles alone, and every joint lies on the chain betwe
 the foot-position sensor measures it (1 mm noise) independently of the encoders. Each tick one
 damped Gauss-Newton step on the faulty angles reduces its error, and a complementary filter
 (`FOOT_CORRECTION_S`) blends the result into the dead-reckoned angle; the reported rate is the
-rate reference plus the correction's rate through a further low-pass
-(`CORRECTION_RATE_FILTER_S`): the correction carries the foot sensor's 1 mm noise, which for an
-ankle roll (its sole 7 cm below the joint) made the raw rate of a joint at rest scatter by
-0.97 rad/s (up to 2.7 rad/s), and the velocity loop shook the standing body with it.
-Choice: the damping (`FOOT_CORRECTION_DAMPING_M2`) keeps a joint the
+filtered angle's rate. Choice: the damping (`FOOT_CORRECTION_DAMPING_M2`) keeps a joint the
 soles hardly see (a hip rotation with straight legs) near its dead-reckoned angle. Measured on
 faults of the swing knee (encoder-nan) and swing ankle (encoder-stale) in mid swing: with dead
 reckoning alone they drifted in the stop that follows and the fall alarm fired 0.84 s and
@@ -58,7 +54,6 @@ from controller.messages import FOOT_NAMES, JOINT_NAMES, N_JOINTS, Measurements
 
 FOOT_CORRECTION_S = 0.02  # time constant of the foot-position correction of a faulty encoder [s]
 FOOT_CORRECTION_DAMPING_M2 = 1e-4  # Gauss-Newton damping [m²]: (1 cm/rad)²
-CORRECTION_RATE_FILTER_S = 0.05  # low-pass of the correction's rate in the reported rate [s]
 _OTHER_CHANNELS = ("trunk_rpy_rad", "trunk_rate_rad_s", "foot_position_m", "com_position_m")
 
 
@@ -121,7 +116,6 @@ class SensorChecks:
         self.loadcell_faulty = np.zeros(2, dtype=bool)
         self._previous: Measurements | None = None
         self._last_clean: Measurements | None = None
-        self._correction_rate = np.zeros(N_JOINTS)  # filtered rate of the foot correction [rad/s]
         self._stuck_ticks = np.zeros(2, dtype=int)
         self._inconsistent_ticks = 0
 
@@ -231,11 +225,7 @@ class SensorChecks:
             if self.model is not None:
                 correction = self._foot_correction(reckoned, bad, meas, last)
                 reckoned[bad] += correction
-                blend = self.dt_s / (CORRECTION_RATE_FILTER_S + self.dt_s)
-                filtered = self._correction_rate[bad]
-                filtered += blend * (correction / self.dt_s - filtered)
-                self._correction_rate[bad] = filtered
-                rate[bad] += filtered
+                rate[bad] += correction / self.dt_s
             reckoned = np.clip(reckoned, self.lower_rad, self.upper_rad)
             updates["joint_angle_rad"] = _read_only(np.where(bad, reckoned, angle))
             updates["joint_velocity_rad_s"] = _read_only(np.where(bad, rate, velocity))

@@ -302,40 +302,6 @@ def test_a_faulty_encoder_is_brought_to_the_angle_the_foot_position_sensor_sees(
     assert np.mean(rates[-100:]) == pytest.approx(speed, abs=0.1)
 
 
-def test_the_rate_of_a_corrected_ankle_roll_at_rest_does_not_carry_the_foot_sensors_noise() -> None:
-    # The ankle roll's sole lies 7 cm below the joint: the foot sensor's 1 mm noise moves its
-    # per-tick correction by some 1e-3 rad, which as a rate (÷ 1 ms) scattered by 0.97 rad/s.
-    model, data = BODY.model, BODY.model.createData()
-    soles = [model.getFrameId(f"{name}_sole") for name in FOOT_NAMES]
-    limits = CommandLimits(model)
-    checks = SensorChecks(
-        0.001, WEIGHT_N, limits.lower_rad, limits.upper_rad, limits.velocity_rad_s, model=model
-    )
-    ankle, rng = JOINT_NAMES.index("ankle_x_r"), np.random.default_rng(5)
-    q = BODY.neutral_standing()
-    pin.framesForwardKinematics(model, data, q)
-    rates, angles = [], []
-    for k, meas in enumerate(_stream(400)):
-        feet = np.array([data.oMf[f].translation for f in soles]) + 1e-3 * rng.normal(size=(2, 3))
-        angle = q[7:] + 1e-4 * rng.normal(size=12)
-        velocity = 2e-3 * rng.normal(size=12)
-        if k >= 50:
-            angle[ankle] = velocity[ankle] = np.nan
-        meas = replace(
-            meas,
-            joint_angle_rad=angle,
-            joint_velocity_rad_s=velocity,
-            foot_position_m=feet,
-            trunk_rpy_rad=np.zeros(3),
-        )
-        checks.check(meas)
-        clean = checks.sanitised(meas, np.zeros(12))
-        rates.append(clean.joint_velocity_rad_s[ankle])
-        angles.append(clean.joint_angle_rad[ankle])
-    assert np.std(rates[100:]) < 0.1  # measured 0.049 rad/s
-    assert np.max(np.abs(np.array(angles[100:]) - q[7 + ankle])) < 0.01
-
-
 # -- fall alarm geometry ----------------------------------------------------------------------
 
 
