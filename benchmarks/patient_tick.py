@@ -4,9 +4,10 @@ stiffening.
 Per tick of a walk with a patient, the plant computes the patient's torques (`sim.patient`) and
 samples 24 EMG channels (`sim.emg`); the loop runs the controller's EMG chain
 (`controller.emg`) and the walking controller the stiffening's capture-point margin
-(`controller.stiffening`). Each is timed here alone on representative inputs (a hemiparetic
-patient in mid stride, both soles on the ground); prints the median over repetitions in µs of the
-thread's CPU time.
+(`controller.stiffening`) and the patient's intent, τ_EMG beyond the demanded torque
+(`controller.admittance.PatientIntent`). Each is timed here alone on representative inputs (a
+hemiparetic patient in mid stride, both soles on the ground); prints the median over repetitions
+in µs of the thread's CPU time.
 
 Usage: .venv/bin/python benchmarks/patient_tick.py [--repeat N]
 """
@@ -19,6 +20,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from controller.admittance import PatientIntent
 from controller.emg import EmgProcessor
 from controller.messages import N_JOINTS
 from controller.stiffening import Stiffening
@@ -55,6 +57,14 @@ def main() -> None:
     soles = np.array([[0.0, 0.14, 0.0], [0.25, -0.14, 0.0]])
     flat = np.stack([np.eye(3), np.eye(3)])
     loaded = np.ones(2, dtype=bool)
+    intent = PatientIntent(DT_S, N_JOINTS)
+    demand = 50.0 * rng.normal(size=N_JOINTS)
+    tau_emg = chain.update(raw)
+
+    def patient_intent() -> np.ndarray:
+        intent.observe(demand)
+        return intent.intent(tau_emg, walking=True)
+
     timings = {
         "patient torques (sim.patient)": lambda: patient.update(1.5, still, still, loaded),
         "surface EMG, 24 channels (sim.emg)": lambda: emg.sample(patient.drive_nm),
@@ -62,6 +72,7 @@ def main() -> None:
         "stiffening margin (controller.stiffening)": lambda: stiffening.factor(
             1.5, 0.001, cog, cog_rate, soles, flat
         ),
+        "patient intent (controller.admittance)": patient_intent,
     }
     total = 0.0
     for name, call in timings.items():
