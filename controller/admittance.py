@@ -16,7 +16,7 @@ it turned a held posture into a drift (0.25 rad/s of stance hip abduction at Y =
 beyond the torque the planned motion needs at the joint: the part of τ_EMG in the direction of
 that demand and up to its size serves the plan, the rest (more than the demand, or against it)
 is yielded to. The demand is the inverse dynamics' joint torque of the previous ticks through
-the EMG envelope's own filter (two first-order low-passes at `DEFAULT_CUTOFF_HZ`), so both
+the EMG envelope's own filter (`controller.emg.EnvelopeFilter`), so both
 sides of the comparison have the same lag and the demand's tick-to-tick ripple (some 40 N·m)
 does not pass for intent. Standing, before the plan's first step (which begins with the weight
 shift onto the first stance foot) and once the controller stands again, the issue's acceptance
@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controller.emg import DEFAULT_CUTOFF_HZ
+from controller.emg import EnvelopeFilter
 from controller.jacobians import ConstrainedBasis
 
 
@@ -55,22 +55,19 @@ class PatientIntent:
     """τ_intent (see the module doc) from τ_EMG and the inverse dynamics' demanded torque."""
 
     def __init__(self, dt_s: float, n_joints: int) -> None:
-        self.blend = 1.0 - np.exp(-2.0 * np.pi * DEFAULT_CUTOFF_HZ * dt_s)
-        self.stage_1 = np.zeros(n_joints)
-        self.demand_nm = np.zeros(n_joints)  # the filtered demand [N·m]
+        self.demand = EnvelopeFilter(n_joints, dt_s)  # the demanded torque, filtered [N·m]
 
     def observe(self, demanded_torque_nm: np.ndarray) -> None:
         """This tick's joint torque (n_joints,) [N·m] of the inverse dynamics, patient's and
         motors' together."""
-        self.stage_1 += self.blend * (demanded_torque_nm - self.stage_1)
-        self.demand_nm += self.blend * (self.stage_1 - self.demand_nm)
+        self.demand.update(demanded_torque_nm)
 
     def intent(self, emg_torque_nm: np.ndarray, walking: bool) -> np.ndarray:
         """τ_intent (n_joints,) [N·m]; ``walking``: the controller is moving the body on a plan."""
         emg = np.asarray(emg_torque_nm, dtype=float)
         if not walking:
             return emg
-        demand = self.demand_nm
+        demand = self.demand.output
         serving = np.where(
             emg * demand > 0.0, np.sign(emg) * np.minimum(abs(emg), abs(demand)), 0.0
         )

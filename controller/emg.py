@@ -77,6 +77,27 @@ def calibrate(
     return EmgCalibration(rest, gains)
 
 
+class EnvelopeFilter:
+    """Two first-order low-passes in series at ``cutoff_hz`` [Hz], one tick of ``dt_s`` [s] per
+    `update`: the EMG envelope's filter, and the filter of whatever is compared with it."""
+
+    def __init__(self, size: int, dt_s: float, cutoff_hz: float = DEFAULT_CUTOFF_HZ) -> None:
+        self.blend = 1.0 - np.exp(-2.0 * np.pi * cutoff_hz * dt_s)
+        self.stage_1 = np.zeros(size)
+        self.stage_2 = np.zeros(size)
+
+    @property
+    def output(self) -> np.ndarray:
+        """The filtered signal (size,) (the filter's own array: copy it to keep it)."""
+        return self.stage_2
+
+    def update(self, sample: np.ndarray) -> np.ndarray:
+        """`output` after this tick's sample (size,)."""
+        self.stage_1 += self.blend * (sample - self.stage_1)
+        self.stage_2 += self.blend * (self.stage_1 - self.stage_2)
+        return self.stage_2
+
+
 class EmgProcessor:
     """Rectify, envelope and map one tick of raw EMG (24,) [V] to τ_EMG (12,) [N·m]."""
 
@@ -84,16 +105,11 @@ class EmgProcessor:
         self, calibration: EmgCalibration, dt_s: float, cutoff_hz: float = DEFAULT_CUTOFF_HZ
     ) -> None:
         self.calibration = calibration
-        self.blend = 1.0 - np.exp(-2.0 * np.pi * cutoff_hz * dt_s)
-        self.stage_1 = np.zeros(N_EMG)
-        self.stage_2 = np.zeros(N_EMG)
+        self.filter = EnvelopeFilter(N_EMG, dt_s, cutoff_hz)
 
     def smooth(self, raw_v: np.ndarray) -> np.ndarray:
         """Envelope (24,) [V] after this tick's sample."""
-        rectified = RECTIFIED_TO_STD * np.abs(raw_v)
-        self.stage_1 += self.blend * (rectified - self.stage_1)
-        self.stage_2 += self.blend * (self.stage_1 - self.stage_2)
-        return self.stage_2.copy()
+        return self.filter.update(RECTIFIED_TO_STD * np.abs(raw_v)).copy()
 
     def update(self, raw_v: np.ndarray) -> np.ndarray:
         """τ_EMG (12,) [N·m] after this tick's sample."""
