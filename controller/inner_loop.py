@@ -48,6 +48,7 @@ class InnerLoopGains:
     integral_limit_rad_s: float = 0.5  # bound of the integrated velocity error [rad/s·s]
     feedforward_filter_s: float = 0.02  # time constant of the θ̈_ff derivative filter [s]
     dependent_damping_nms: float = 60.0  # damping of dependent joints to J_θdep θ̇_ind [N·m·s/rad]
+    faulty_joint_gain_factor: float = 0.25  # of Kv, Ki on a joint whose encoder is faulty
 
 
 class JointVelocityLoop:
@@ -60,6 +61,17 @@ class JointVelocityLoop:
         self.previous_ref = np.zeros(N_JOINTS)
         self.feedforward = np.zeros(N_JOINTS)
         self.previous_independent: tuple[int, ...] = ()
+        self.derated = np.ones(N_JOINTS)  # per-joint factor on the PI gains
+
+    def derate(self, faulty: np.ndarray) -> None:
+        """Lower the gains of the joints ``faulty`` (12,) bool to `faulty_joint_gain_factor`.
+
+        A faulty encoder's joint is fed a reconstructed angle and rate (dead reckoning corrected
+        from the foot-position sensor, `controller.sensor_checks`): noisy at rest, lagging in
+        motion. At full gain the loop turns that noise into acceleration and the lag into
+        oscillation. Choice: a quarter of the gains, the one value measured (README, issue 6).
+        """
+        self.derated = np.where(faulty, self.gains.faulty_joint_gain_factor, 1.0)
 
     def reset(self, joints: list[int]) -> None:
         """Forget the integrated velocity error of `joints` (those of a leg that landed or lifted).
@@ -99,7 +111,7 @@ class JointVelocityLoop:
         integral = self.integral[idx] + error * self.dt_s
         limit = g.integral_limit_rad_s
         self.integral[idx] = np.minimum(np.maximum(integral, -limit), limit)
-        factor = _per_joint(independent, swing_joints, g.swing_gain_factor)
+        factor = _per_joint(independent, swing_joints, g.swing_gain_factor) * self.derated[idx]
         pi_term = g.kv_per_s * error + g.ki_per_s2 * self.integral[idx]
         return self.feedforward[idx] + factor * pi_term
 

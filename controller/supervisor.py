@@ -17,8 +17,9 @@ stopping when asked via ``request_stop``; ESTOP: the joints held where they were
 joint PD with gravity compensation); the compute-time watchdog (an injected clock; K overruns
 of the budget in a row -> protective stop); and last the joint limits on the command
 (`controller.command_limits`). A load-cell fault also switches off the force-transfer control
-(``disable_load_transfer``) before the planned stop. Nothing non-finite reaches the controller
-(and its Pinocchio calls) or leaves as a command.
+(``disable_load_transfer``) before the planned stop, and an encoder fault lowers the velocity
+gains of the faulty joints (``distrust_encoders``), whose reading is now reconstructed. Nothing
+non-finite reaches the controller (and its Pinocchio calls) or leaves as a command.
 
 Choice: ESTOP holds the posture rather than cutting the motors (a category-0 stop would drop
 the patient); a fall alarm takes the same path since a controlled stop can no longer help.
@@ -116,6 +117,8 @@ class StoppableController(Protocol):
     def request_stop(self) -> None: ...
 
     def disable_load_transfer(self) -> None: ...
+
+    def distrust_encoders(self, faulty: np.ndarray) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -322,3 +325,5 @@ class Supervisor:
             self.controller.request_stop()
         if trigger is Trigger.LOADCELL_FAULT:
             self.controller.disable_load_transfer()
+        if trigger is Trigger.ENCODER_FAULT:
+            self.controller.distrust_encoders(self.checks.encoder_faulty.copy())

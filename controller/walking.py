@@ -209,6 +209,11 @@ class WalkingController:
         """Switch off the auxiliary force control (block 48): τ_aux stays zero from now on."""
         self.load_transfer = LoadTransferControl(0.0)
 
+    def distrust_encoders(self, faulty: np.ndarray) -> None:
+        """The encoders of the joints ``faulty`` (12,) bool read reconstructed values: their
+        velocity loop runs at lower gains (`JointVelocityLoop.derate`)."""
+        self.velocity_loop.derate(faulty)
+
     def _reference(self, meas: Measurements) -> ReferenceSample:
         assert self.references is not None
         if self.stop_requested and self.stop is None and self.last_reference is not None:

@@ -363,6 +363,28 @@ def test_the_watchdog_stops_after_k_overruns_in_a_row() -> None:
     assert [e.kind for e in supervisor.events] == ["watchdog"]
 
 
+def test_a_faulty_encoders_joint_tracks_at_a_quarter_of_the_velocity_gains() -> None:
+    plant, walk, supervisor = _supervised()
+    meas = plant.reset()
+    for _ in range(5):
+        meas = plant.step(supervisor.step(meas))
+    ankle = JOINT_NAMES.index("ankle_x_r")
+    angle = np.array(meas.joint_angle_rad)
+    angle[ankle] = np.nan
+    meas = plant.step(supervisor.step(replace(meas, joint_angle_rad=angle)))
+    assert supervisor.state is S.STOPPING
+    factor = np.ones(12)
+    factor[ankle] = 0.25
+    np.testing.assert_array_equal(walk.velocity_loop.derated, factor)
+    # The loop's PI term on that joint is a quarter of a healthy joint's for the same error.
+    loop = walk.velocity_loop
+    loop.integral[:] = 0.0
+    joints = tuple(range(12))
+    accel = loop.acceleration(joints, np.full(12, 0.1), np.zeros(12), np.zeros(12))
+    pi = accel - loop.feedforward
+    assert pi[ankle] == pytest.approx(0.25 * pi[0], rel=1e-12)
+
+
 def test_the_e_stop_has_priority_and_there_is_no_restart_without_a_command() -> None:
     plant, walk, supervisor = _supervised()
     meas = plant.reset()
