@@ -17,8 +17,8 @@ stopping when asked via ``request_stop``; ESTOP: the joints held where they were
 joint PD with gravity compensation); the compute-time watchdog (an injected clock; K overruns
 of the budget in a row -> protective stop); and last the joint limits on the command
 (`controller.command_limits`). A load-cell fault also switches off the force-transfer control
-(``disable_load_transfer``) before the planned stop, and an encoder fault lowers the velocity
-gains of the faulty joints (``distrust_encoders``), whose reading is now reconstructed. Nothing
+(``disable_load_transfer``) before the planned stop, and an encoder fault tells the controller
+which joints now read reconstructed values (``distrust_encoders``). Nothing
 non-finite reaches the controller (and its Pinocchio calls) or leaves as a command.
 
 Choice: ESTOP holds the posture rather than cutting the motors (a category-0 stop would drop

@@ -210,8 +210,8 @@ class WalkingController:
         self.load_transfer = LoadTransferControl(0.0)
 
     def distrust_encoders(self, faulty: np.ndarray) -> None:
-        """The encoders of the joints ``faulty`` (12,) bool read reconstructed values: their
-        velocity loop runs at lower gains (`JointVelocityLoop.derate`)."""
+        """The encoders of the joints ``faulty`` (12,) bool read reconstructed values: a faulty
+        ankle's velocity loop runs at lower gains (`JointVelocityLoop.derate`)."""
         self.velocity_loop.derate(faulty)
 
     def _reference(self, meas: Measurements) -> ReferenceSample:

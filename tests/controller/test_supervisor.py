@@ -363,18 +363,18 @@ def test_the_watchdog_stops_after_k_overruns_in_a_row() -> None:
     assert [e.kind for e in supervisor.events] == ["watchdog"]
 
 
-def test_a_faulty_encoders_joint_tracks_at_a_quarter_of_the_velocity_gains() -> None:
+def test_a_faulty_ankle_encoders_joint_tracks_at_a_quarter_of_the_velocity_gains() -> None:
     plant, walk, supervisor = _supervised()
     meas = plant.reset()
     for _ in range(5):
         meas = plant.step(supervisor.step(meas))
-    ankle = JOINT_NAMES.index("ankle_x_r")
+    ankle, hip = JOINT_NAMES.index("ankle_x_r"), JOINT_NAMES.index("hip_y_l")
     angle = np.array(meas.joint_angle_rad)
-    angle[ankle] = np.nan
+    angle[[ankle, hip]] = np.nan
     meas = plant.step(supervisor.step(replace(meas, joint_angle_rad=angle)))
     assert supervisor.state is S.STOPPING
     factor = np.ones(12)
-    factor[ankle] = 0.25
+    factor[ankle] = 0.25  # the faulty hip, which carries the body, keeps its gains
     np.testing.assert_array_equal(walk.velocity_loop.derated, factor)
     # The loop's PI term on that joint is a quarter of a healthy joint's for the same error.
     loop = walk.velocity_loop
