@@ -50,6 +50,7 @@ class InnerLoopGains:
     feedforward_filter_s: float = 0.02  # time constant of the θ̈_ff derivative filter [s]
     dependent_damping_nms: float = 60.0  # damping of dependent joints to J_θdep θ̇_ind [N·m·s/rad]
     faulty_ankle_gain_factor: float = 0.25  # of Kv, Ki on an ankle whose encoder is faulty
+    stop_cog_gain_factor: float = 0.2  # of Kv, Ki along the COG while a stop stands on both feet
 
 
 class JointVelocityLoop:
@@ -93,12 +94,18 @@ class JointVelocityLoop:
         velocity_patient: np.ndarray,
         velocity_measured: np.ndarray,
         swing_joints: tuple[int, ...] = (),
+        slow_rows: np.ndarray | None = None,
     ) -> np.ndarray:
         """a_I (n_ind,) [rad/s²] for the independent joints ``independent`` (JOINT_NAMES idx).
 
         ``swing_joints`` (a subset of ``independent``) belong to the swinging leg: they move a
         few kilograms, not the body, and track with `swing_gain_factor` times the gains so that
         the foot follows its landing deceleration and touches down slowly ([0101]).
+        ``slow_rows`` (k, n_ind), the COG Jacobian during a stop on both feet: the PI term's
+        component in their row space runs at `stop_cog_gain_factor` of the gains. At full gains
+        a 2 cm COG error asks for a COG acceleration only a centre of pressure 0.7 m away could
+        give: the programme puts the whole body on one sole's outer edge, then on the other's,
+        and the stop rocks from foot to foot instead of coming to rest.
         """
         g, idx = self.gains, np.array(independent)
         ref = np.zeros(N_JOINTS)
@@ -116,8 +123,11 @@ class JointVelocityLoop:
         limit = g.integral_limit_rad_s
         self.integral[idx] = np.minimum(np.maximum(integral, -limit), limit)
         factor = _per_joint(independent, swing_joints, g.swing_gain_factor) * self.derated[idx]
-        pi_term = g.kv_per_s * error + g.ki_per_s2 * self.integral[idx]
-        return self.feedforward[idx] + factor * pi_term
+        pi_term = factor * (g.kv_per_s * error + g.ki_per_s2 * self.integral[idx])
+        if slow_rows is not None:
+            along = np.linalg.pinv(slow_rows) @ (slow_rows @ pi_term)
+            pi_term = pi_term - (1.0 - g.stop_cog_gain_factor) * along
+        return self.feedforward[idx] + pi_term
 
 
 @cache

@@ -44,6 +44,13 @@ the touchdown (8 of 20 not at rest within 1.5 s); knee rates of zero on both fee
 sink 3 cm and the rear foot slide after a stop in double stance; the hold gives 17 of 20.
 With all three (hold, no load transfer, shift) the 20 stops are at rest within 1.32 s, every
 sole within 5 mm of the ground, no fall alarm.
+
+On both feet the velocity loop also runs its COG directions at a fifth of the gains
+(`InnerLoopGains.stop_cog_gain_factor`): at full gains a stop late in a swing (a campaign
+trial) rocked the whole weight from one sole's outer edge to the other's every 0.3-0.4 s, the
+programme planning the centre of pressure at the edge of one sole, then of the other, and fell
+2.3 s after the request; with it that stop is at rest after 1.17 s and the 20 stops within
+1.25 s.
 """
 
 from __future__ import annotations

@@ -297,8 +297,14 @@ class WalkingController:
         v_patient = admittance_velocity(admittance, intent, basis)
         swing = self.stance.swing_foot
         swing_joints = self._leg_joints(swing) if swing >= 0 else ()
+        stopping_on_both_feet = self.stop is not None and swing < 0
         accel = self.velocity_loop.acceleration(
-            part.independent, velocity_ind, v_patient, v_ind, swing_joints
+            part.independent,
+            velocity_ind,
+            v_patient,
+            v_ind,
+            swing_joints,
+            est.kin.com_jacobian @ basis.S if stopping_on_both_feet else None,
         )
         share = np.asarray(ref.load_share_ref, dtype=float)
         given = (self.unpowered, np.asarray(meas.emg_torque_nm)[list(self.unpowered)])

@@ -526,6 +526,18 @@ def test_a_safe_stop_from_any_phase_is_at_rest_within_1_5_s(stops: list[dict[str
     assert late == []
 
 
+def test_a_stop_late_in_a_swing_does_not_rock_from_foot_to_foot(tmp_path: Path) -> None:
+    """A campaign trial (seed 11, trial 62) whose stop, at full velocity gains along the COG,
+    rocked the whole weight from one sole's outer edge to the other's every 0.3-0.4 s and fell
+    2.3 s later (fall alarm at 7.90 s)."""
+    gait = SLOW.model_copy(update={"strides": 2})
+    config = TrialConfig(scenario="walk", gait=gait, seed=697504078, stop_at_s=5.578)
+    m = run_trial(config, tmp_path).metrics
+    assert not m["fell"] and m["final_state"] == "stopped", m["safety_events"]
+    stopped = next(e["t_s"] for e in m["safety_events"] if e["kind"] == "stopped")
+    assert stopped - 5.578 <= 1.5
+
+
 FAULT_TARGETS = {
     FaultKind.EMG_DROPOUT: "knee_r",
     FaultKind.EMG_NAN: "hip_y_l",
