@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from functools import cache
 
 import numpy as np
+from scipy.optimize import nnls
 
 from controller.jacobians import ConstrainedBasis
 from controller.kinematics import N_BASE, KinematicState
@@ -37,6 +38,8 @@ STIFF_JOINT_COST = 100.0
 FREE_JOINT_COST = 0.01  # correction cost of a joint whose torque is given (unpowered)
 TOE_FREE_ROWS = [1, 2]  # the CoP x rows of the sole margins
 INTERNAL_WRENCH_SCALE = 100.0  # [N per unit of z]: internal wrenches cost 1e-4 of a_I [rad/s²]
+ELASTIC_WEIGHT = 1e6  # cost of a violated margin [per (N or N·m)²] when no point meets all
+LDP_INFEASIBLE = 1e-14  # -ρ[n] below this: |y| > 1e7 times the farthest row's distance
 _PER_COMPONENT = np.array([1.0, 1.0, 1.0, *[SOLE_MOMENT_ARM_M**2] * 3])  # force, moment weights
 
 
@@ -60,6 +63,7 @@ class JointVelocityLoop:
         self.previous_ref = np.zeros(N_JOINTS)
         self.feedforward = np.zeros(N_JOINTS)
         self.previous_independent: tuple[int, ...] = ()
+        self._last_gain_factor = np.zeros(0)  # per independent joint, of the last demand
 
     def reset(self, joints: list[int]) -> None:
         """Forget the integrated velocity error of `joints` (those of a leg that landed or lifted).
@@ -101,7 +105,24 @@ class JointVelocityLoop:
         self.integral[idx] = np.minimum(np.maximum(integral, -limit), limit)
         factor = _per_joint(independent, swing_joints, g.swing_gain_factor)
         pi_term = g.kv_per_s * error + g.ki_per_s2 * self.integral[idx]
+        self._last_gain_factor = factor
         return self.feedforward[idx] + factor * pi_term
+
+    def back_calculate(self, correction: np.ndarray) -> None:
+        """Anti-windup: feed back Δa_I [rad/s²] (n_ind,), what block 25 took off the last demand.
+
+        The contact programme (`inverse_dynamics`) replaces a demand the soles cannot carry by
+        the closest one they can; the velocity error that follows is not the loop's to integrate.
+        Back-calculation (Åström and Hägglund) with tracking time constant Ti = Kv/Ki: the
+        integrator integrates e + Δa_I / (factor·Kv). Without it the corrections grew tick after
+        tick (|Δa_I| 12 -> 130 rad/s² over 4 s) and the corner T_step 0.7 s / step 0.2 m /
+        A 0.22 m / h_z 0.10 m fell at 7.0 s with the programme solved exactly.
+        """
+        g, idx = self.gains, np.array(self.previous_independent)
+        tracking = correction / (self._last_gain_factor * g.kv_per_s)
+        integral = self.integral[idx] + tracking * self.dt_s
+        limit = g.integral_limit_rad_s
+        self.integral[idx] = np.minimum(np.maximum(integral, -limit), limit)
 
 
 @cache
@@ -152,16 +173,16 @@ def inverse_dynamics(
     soles: SoleLimits,
     stiff_joints: tuple[int, ...] = (),
     given_torque: tuple[tuple[int, ...], np.ndarray] = ((), np.zeros(0)),
-) -> tuple[np.ndarray, np.ndarray, float]:
-    """Block 25: torques τ (12,) [N·m], planned sole wrenches (k, 6), correction |Δa_I|.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Block 25: torques τ (12,) [N·m], planned sole wrenches (k, 6), correction Δa_I [rad/s²].
 
     The contact is unilateral and frictional, the inverse dynamics alone would assume it is
     not. The sole wrenches are F = F_0 + F_a a_I + N z, with N a basis of the internal wrenches
     of double stance (they change no motion). The demanded acceleration a_I is replaced by the
     closest one, and the internal wrench z by the smallest one, for which every supporting sole
     keeps a compressive load, its centre of pressure inside the usable part of the sole and its
-    force and yaw moment inside the friction pyramid: a small quadratic programme, solved by an
-    active set over the limits (everything is affine in a_I and z). The corrections of the
+    force and yaw moment inside the friction pyramid: a small quadratic programme, solved
+    exactly (`_closest_feasible`; everything is affine in a_I and z). The corrections of the
     joints in ``stiff_joints`` (the swinging leg) cost `STIFF_JOINT_COST` times more, so the
     balance is corrected with the stance leg and the body while the swing foot stays on its path.
     ``given_torque`` (joints, torques [N·m]): joints whose torque is not the motors' to choose
@@ -206,8 +227,7 @@ def inverse_dynamics(
     wrench = wrench_0 + wrench_a @ accel + internal @ solution[n:]
     a = basis.S @ accel + a_drift
     tau = kin.mass_matrix[N_BASE:] @ a + kin.nonlinear_effects[N_BASE:] - jc_joints.T @ wrench
-    correction = float(np.linalg.norm(accel - accel_ind))
-    return tau, basis.sole_wrenches(wrench), correction
+    return tau, basis.sole_wrenches(wrench), accel - accel_ind
 
 
 def _null_space(matrix: np.ndarray) -> np.ndarray:
@@ -242,22 +262,45 @@ def _wrench_distribution(
 
 
 def _closest_feasible(target: np.ndarray, G: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """argmin |x - target|² subject to G x >= r, by a small primal active set."""
-    active: list[int] = []
-    a = target
-    for _ in range(len(r) + 1):
-        violated = [int(i) for i in np.flatnonzero(G @ a < r - 1e-9) if i not in active]
-        if not violated:
-            break
-        active.extend(violated)
-        while active:
-            g_a = G[active]
-            lam = np.linalg.lstsq(g_a @ g_a.T, r[active] - g_a @ target, rcond=None)[0]
-            if np.all(lam >= 0.0):
-                break
-            active = [i for i, m in zip(active, lam, strict=True) if m >= 0.0]
-        a = target + G[active].T @ lam if active else target
-    return a
+    """argmin |x - target|² subject to G x >= r, exactly: Lawson and Hanson's least-distance
+    programming (Solving Least Squares Problems, 1974, ch. 23) by non-negative least squares.
+
+    The primal active set this replaces stopped with rows violated (87 of the first 3,300 ticks
+    of the patent's gait; a sole load planned at -3.9 kN). If no point meets every row, the
+    elastic point is returned: argmin |x - target|² + `ELASTIC_WEIGHT`·|s|² subject to
+    G x + s >= r, i.e. nearly the least-squares violation |s| (in the rows' units, N and N·m),
+    and of those the closest to the target.
+    """
+    h = r - G @ target
+    y, feasible = _least_distance(G, h)
+    if not feasible:
+        elastic = np.concatenate([G, np.eye(len(r)) / np.sqrt(ELASTIC_WEIGHT)], axis=1)
+        y = _least_distance(elastic, h)[0][: G.shape[1]]  # always feasible
+    return target + y
+
+
+def _least_distance(G: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, bool]:
+    """argmin |y| subject to G y >= h, and whether it exists (if not, y is not a solution).
+
+    u = argmin |E u - f| over u >= 0 with E = [Gᵀ; hᵀ], f = (0, ..., 0, 1); the residual
+    ρ = E u - f gives y = -ρ[:n] / ρ[n]. Since |ρ|² = -ρ[n] = 1 / (1 + |y|²), ρ ≈ 0 means no
+    point at a finite distance (u is then a certificate: Gᵀu = 0, hᵀu = 1).
+    """
+    n = G.shape[1]
+    if np.all(h <= 0.0):
+        return np.zeros(n), True
+    # Solved for y / k, k the distance to the farthest violated row, so |y / k| >= 1 stays
+    # near 1 where |ρ| carries its digits (|y| of 1e5 came out wrong unscaled).
+    k = float(np.max(h / np.maximum(np.linalg.norm(G, axis=1), 1e-300)))
+    h = h / k
+    E = np.concatenate([G.T, h[None, :]], axis=0)
+    f = np.zeros(n + 1)
+    f[n] = 1.0
+    u = nnls(E, f, maxiter=50 * (n + 1 + len(h)))[0]
+    rho = E @ u - f
+    if rho[n] == 0.0:
+        return np.zeros(n), False
+    return -k * rho[:n] / rho[n], bool(-rho[n] >= LDP_INFEASIBLE)
 
 
 def _closest_feasible_on(

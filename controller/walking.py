@@ -300,6 +300,7 @@ class WalkingController:
         tau, wrench, accel_correction = inverse_dynamics(
             est.kin, basis, accel, share, self.soles, swing_joints, given
         )
+        self.velocity_loop.back_calculate(accel_correction)
         self.patient_intent.observe(tau)
         tau_aux, share_error = self.load_transfer.update(est.kin, basis, est.vertical_load_n, share)
         damping = dependent_damping(basis, self.gains.inner, velocity_ref, est.v)
@@ -325,7 +326,7 @@ class WalkingController:
                 "planned_cop_m": _planned_cop(wrench, supports, est),
                 "jacobian_condition_plain": solution.condition_plain,
                 "jacobian_condition_extended": solution.condition_extended,
-                "acceleration_correction_rad_s2": accel_correction,
+                "acceleration_correction_rad_s2": float(np.linalg.norm(accel_correction)),
                 "admittance_rad_per_s_nm": admittance,
                 "patient_velocity_rad_s": _on_all_joints(v_patient, basis),
                 "patient_intent_torque_nm": intent,

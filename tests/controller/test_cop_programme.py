@@ -5,8 +5,9 @@ just after the first touchdown, both soles flat): the demanded independent accel
 internal wrenches x₀ (6 + 6, scaled as in `inverse_dynamics`) and the sole margins G x >= r
 (22 rows: load, CoP, friction and torsion of both soles), recorded from `inverse_dynamics`.
 The programme is feasible: Lawson and Hanson's least-distance programming (non-negative least
-squares) finds a point meeting every row (margin >= -3e-11) at |x - x₀| = 43.6; the active set
-returns one at 14.9 that misses a row by 3,893.
+squares), which `_closest_feasible` is, finds a point meeting every row (margin >= -2e-13) at
+|x - x₀| = 43.6; the primal active set it replaced returned one at 14.9 that missed a row by
+3,893 (a sole load planned at -3.9 kN). An independent solve (SLSQP) finds the same optimum.
 """
 
 from __future__ import annotations
@@ -15,22 +16,50 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.optimize import minimize, nnls
 
 from controller.inner_loop import _closest_feasible
 
 CASE = Path(__file__).parent / "data" / "cop_programme_double_stance.npz"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 4 open: the primal active set stops with rows violated (here by 3,893: a sole "
-    "load planned at -3.9 kN) on 87 of the first 3,300 ticks of the patent's gait and on 50 of "
-    "10,490 ticks of the slow rehabilitation walk (worst -201). Solved exactly (Lawson-Hanson "
-    "NNLS) nothing is violated, but the corner T_step 0.7 s / step 0.2 m / A 0.22 m / h_z 0.10 m "
-    "then falls at 7.1 s and the patent's gait still falls at 4.35 s (README, issue 4)",
-)
-def test_the_cop_programme_returns_a_point_that_meets_every_margin() -> None:
+def _case() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     case = np.load(CASE)
-    target, G, r = case["target"], case["G"], case["r"]
+    return case["target"], case["G"], case["r"]
+
+
+def test_the_cop_programme_returns_a_point_that_meets_every_margin() -> None:
+    target, G, r = _case()
     x = _closest_feasible(target, G, r)
     assert (G @ x - r).min() >= -1e-6 * np.abs(r).max()
+
+
+def test_the_point_is_the_closest_one() -> None:
+    """KKT: x - x₀ = Gᵀλ over the rows met with equality, λ >= 0; and SLSQP agrees."""
+    target, G, r = _case()
+    x = _closest_feasible(target, G, r)
+    active = np.flatnonzero(G @ x - r < 1e-6 * np.abs(r).max())
+    _, residual = nnls(G[active].T, x - target)  # λ >= 0 by construction
+    assert residual <= 1e-6 * np.linalg.norm(x - target)
+    independent = minimize(
+        lambda z: float(np.sum((z - target) ** 2)),
+        target,
+        jac=lambda z: 2.0 * (z - target),
+        constraints=[{"type": "ineq", "fun": lambda z: G @ z - r, "jac": lambda z: G}],
+        method="SLSQP",
+        options={"ftol": 1e-12, "maxiter": 500},
+    )
+    assert (G @ independent.x - r).min() >= -1e-6 * np.abs(r).max()
+    assert np.linalg.norm(x - target) == pytest.approx(43.6, abs=0.05)
+    assert np.linalg.norm(x - target) == pytest.approx(
+        np.linalg.norm(independent.x - target), rel=1e-6
+    )
+    np.testing.assert_allclose(x, independent.x, atol=1e-6 * np.linalg.norm(x - target))
+
+
+def test_an_infeasible_programme_returns_the_least_violation() -> None:
+    """x₁ >= 1 and -x₁ >= 0 cannot both hold: the elastic point splits the violation."""
+    G = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0]])
+    r = np.array([1.0, 0.0, -1.0])
+    x = _closest_feasible(np.array([3.0, 2.0]), G, r)
+    np.testing.assert_allclose(x, [0.5, 2.0], atol=1e-5)

@@ -55,12 +55,13 @@ def test_a_given_joint_torque_is_held_and_its_joint_takes_the_motion_that_torque
     accel_ind = rng.normal(0.0, 0.3, 12)  # [rad/s²]
     share = np.array([1.0, 0.0])
     free_tau, _, free_correction = inverse_dynamics(kin, basis, accel_ind, share, limits)
-    assert free_correction < 1e-9  # feasible as demanded with every joint powered
+    assert np.linalg.norm(free_correction) < 1e-9  # feasible as demanded with every joint powered
     given = -20.0  # [N·m], the patient's knee torque (extending)
     assert abs(free_tau[KNEE] - given) > 20.0
-    tau, _, correction = inverse_dynamics(
+    tau, _, delta = inverse_dynamics(
         kin, basis, accel_ind, share, limits, given_torque=((KNEE,), np.array([given]))
     )
+    correction = np.linalg.norm(delta)
     assert tau[KNEE] == pytest.approx(given, abs=1e-9)
     a = _single_stance_dynamics(body, q, tau)
     planned = basis.S @ accel_ind + basis.drift

@@ -102,7 +102,8 @@ def test_inverse_dynamics_on_the_toe_line_gives_the_planned_motion(body):
     limits = SoleLimits(body.foot.length_m / 2, body.foot.width_m / 2)
     accel_ind = np.array([0.2, -0.1, 0.1, 0.2, 0.0, -0.1, 0.5])  # [rad/s²]
     share = np.array([0.6, 0.4])
-    tau, wrenches, correction = inverse_dynamics(kin, basis, accel_ind, share, limits)
+    tau, wrenches, delta = inverse_dynamics(kin, basis, accel_ind, share, limits)
+    correction = np.linalg.norm(delta)
     assert correction < 1e-3  # (nearly) feasible as demanded
     # The rear sole's centre of pressure lies on its toe line: x = half length in its frame.
     rear = wrenches[REAR]
