@@ -33,7 +33,8 @@ from controller.kinematics import N_BASE, KinematicState
 from controller.messages import JOINT_NAMES, N_JOINTS
 
 MIN_SHARE = 0.01
-_ANKLES = np.array([name.startswith("ankle") for name in JOINT_NAMES])
+# Joints whose faulty encoder is poorly reconstructed from the foot-position sensor (see derate)
+_POORLY_RECONSTRUCTED = np.array([name.startswith(("ankle", "hip_z")) for name in JOINT_NAMES])
 SOLE_MOMENT_ARM_M = 0.05
 STIFF_JOINT_COST = 100.0
 FREE_JOINT_COST = 0.01  # correction cost of a joint whose torque is given (unpowered)
@@ -52,7 +53,7 @@ class InnerLoopGains:
     integral_limit_rad_s: float = 0.5  # bound of the integrated velocity error [rad/s·s]
     feedforward_filter_s: float = 0.02  # time constant of the θ̈_ff derivative filter [s]
     dependent_damping_nms: float = 60.0  # damping of dependent joints to J_θdep θ̇_ind [N·m·s/rad]
-    faulty_ankle_gain_factor: float = 0.25  # of Kv, Ki on an ankle whose encoder is faulty
+    faulty_encoder_gain_factor: float = 0.25  # of Kv, Ki on a faulty ankle or hip rotation
     stop_cog_gain_factor: float = 0.2  # of Kv, Ki along the COG while a stop stands on both feet
 
 
@@ -70,17 +71,20 @@ class JointVelocityLoop:
         self._last_gain_factor = np.zeros(0)  # per independent joint, of the last demand
 
     def derate(self, faulty: np.ndarray) -> None:
-        """Lower the gains of the ankles among ``faulty`` (12,) bool to
-        `faulty_ankle_gain_factor`.
+        """Lower the gains of the ankles and hip rotations among ``faulty`` (12,) bool to
+        `faulty_encoder_gain_factor`.
 
         A faulty encoder's joint is fed a reconstructed angle and rate (dead reckoning corrected
         from the foot-position sensor, `controller.sensor_checks`). An ankle's sole lies 7 cm
         below it, so the sensor's millimetre noise is tens of milliradians on its angle each
-        tick: at full gain the loop turns that noise into acceleration. A hip or knee sees its
-        sole 0.4-0.9 m away, reads an order of magnitude less noise and carries the body: it
-        keeps its gains (at a quarter, faulty hips fell where they had not, README, issue 6).
+        tick; a hip rotation the soles hardly see (legs straight) keeps its dead-reckoned angle,
+        which drifts. At full gain the loop turns that noise or drift into motion. The hip's
+        pitch and roll and the knee see their sole 0.4-0.9 m away, read an order of magnitude
+        less noise and carry the body: they keep their gains (at a quarter, faulty hips fell
+        where they had not, README, issue 6).
         """
-        self.derated = np.where(faulty & _ANKLES, self.gains.faulty_ankle_gain_factor, 1.0)
+        derated = faulty & _POORLY_RECONSTRUCTED
+        self.derated = np.where(derated, self.gains.faulty_encoder_gain_factor, 1.0)
 
     def reset(self, joints: list[int]) -> None:
         """Forget the integrated velocity error of `joints` (those of a leg that landed or lifted).

@@ -211,7 +211,7 @@ class WalkingController:
 
     def distrust_encoders(self, faulty: np.ndarray) -> None:
         """The encoders of the joints ``faulty`` (12,) bool read reconstructed values: a faulty
-        ankle's velocity loop runs at lower gains (`JointVelocityLoop.derate`)."""
+        ankle's or hip rotation's velocity loop runs at lower gains (`JointVelocityLoop.derate`)."""
         self.velocity_loop.derate(faulty)
 
     def _reference(self, meas: Measurements) -> ReferenceSample:

@@ -363,18 +363,18 @@ def test_the_watchdog_stops_after_k_overruns_in_a_row() -> None:
     assert [e.kind for e in supervisor.events] == ["watchdog"]
 
 
-def test_a_faulty_ankle_encoders_joint_tracks_at_a_quarter_of_the_velocity_gains() -> None:
+def test_a_faulty_ankle_or_hip_rotation_tracks_at_a_quarter_of_the_velocity_gains() -> None:
     plant, walk, supervisor = _supervised()
     meas = plant.reset()
     for _ in range(5):
         meas = plant.step(supervisor.step(meas))
-    ankle, hip = JOINT_NAMES.index("ankle_x_r"), JOINT_NAMES.index("hip_y_l")
+    ankle, rotation, hip = (JOINT_NAMES.index(n) for n in ("ankle_x_r", "hip_z_l", "hip_y_l"))
     angle = np.array(meas.joint_angle_rad)
-    angle[[ankle, hip]] = np.nan
+    angle[[ankle, rotation, hip]] = np.nan
     meas = plant.step(supervisor.step(replace(meas, joint_angle_rad=angle)))
     assert supervisor.state is S.STOPPING
     factor = np.ones(12)
-    factor[ankle] = 0.25  # the faulty hip, which carries the body, keeps its gains
+    factor[[ankle, rotation]] = 0.25  # the faulty hip pitch carries the body: it keeps its gains
     np.testing.assert_array_equal(walk.velocity_loop.derated, factor)
     # The loop's PI term on that joint is a quarter of a healthy joint's for the same error.
     loop = walk.velocity_loop
@@ -382,7 +382,7 @@ def test_a_faulty_ankle_encoders_joint_tracks_at_a_quarter_of_the_velocity_gains
     joints = tuple(range(12))
     accel = loop.acceleration(joints, np.full(12, 0.1), np.zeros(12), np.zeros(12))
     pi = accel - loop.feedforward
-    assert pi[ankle] == pytest.approx(0.25 * pi[0], rel=1e-12)
+    assert pi[ankle] == pytest.approx(0.25 * pi[hip], rel=1e-12)
 
 
 def test_the_e_stop_has_priority_and_there_is_no_restart_without_a_command() -> None:
