@@ -33,8 +33,6 @@ from controller.kinematics import N_BASE, KinematicState
 from controller.messages import JOINT_NAMES, N_JOINTS
 
 MIN_SHARE = 0.01
-# Joints whose faulty encoder is poorly reconstructed from the foot-position sensor (see derate)
-_POORLY_RECONSTRUCTED = np.array([name.startswith(("ankle", "hip_z")) for name in JOINT_NAMES])
 SOLE_MOMENT_ARM_M = 0.05
 STIFF_JOINT_COST = 100.0
 FREE_JOINT_COST = 0.01  # correction cost of a joint whose torque is given (unpowered)
@@ -43,6 +41,8 @@ INTERNAL_WRENCH_SCALE = 100.0  # [N per unit of z]: internal wrenches cost 1e-4 
 ELASTIC_WEIGHT = 1e6  # cost of a violated margin [per (N or N·m)²] when no point meets all
 LDP_INFEASIBLE = 1e-14  # -ρ[n] below this: |y| > 1e7 times the farthest row's distance
 _PER_COMPONENT = np.array([1.0, 1.0, 1.0, *[SOLE_MOMENT_ARM_M**2] * 3])  # force, moment weights
+# Joints whose faulty encoder is poorly reconstructed from the foot-position sensor (see derate)
+_POORLY_RECONSTRUCTED = np.array([name.startswith(("ankle", "hip_z")) for name in JOINT_NAMES])
 
 
 @dataclass(frozen=True)
@@ -80,8 +80,8 @@ class JointVelocityLoop:
         tick; a hip rotation the soles hardly see (legs straight) keeps its dead-reckoned angle,
         which drifts. At full gain the loop turns that noise or drift into motion. The hip's
         pitch and roll and the knee see their sole 0.4-0.9 m away, read an order of magnitude
-        less noise and carry the body: they keep their gains (at a quarter, faulty hips fell
-        where they had not, README, issue 6).
+        less noise and carry the body: they keep their gains (with every faulty joint at a
+        quarter, a hip pitch fault fell where it had not, README, issue 6).
         """
         derated = faulty & _POORLY_RECONSTRUCTED
         self.derated = np.where(derated, self.gains.faulty_encoder_gain_factor, 1.0)

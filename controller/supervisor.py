@@ -18,8 +18,8 @@ joint PD with gravity compensation); the compute-time watchdog (an injected cloc
 of the budget in a row -> protective stop); and last the joint limits on the command
 (`controller.command_limits`). A load-cell fault also switches off the force-transfer control
 (``disable_load_transfer``) before the planned stop, and an encoder fault tells the controller
-which joints now read reconstructed values (``distrust_encoders``). Nothing
-non-finite reaches the controller (and its Pinocchio calls) or leaves as a command.
+which joints now read reconstructed values (``distrust_encoders``). Nothing non-finite reaches
+the controller (and its Pinocchio calls) or leaves as a command.
 
 Choice: ESTOP holds the posture rather than cutting the motors (a category-0 stop would drop
 the patient); a fall alarm takes the same path since a controlled stop can no longer help.
