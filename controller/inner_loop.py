@@ -127,9 +127,7 @@ class JointVelocityLoop:
         self.feedforward += blend * (derivative - self.feedforward)
         self.previous_ref = ref
         error = velocity_ref + velocity_patient - velocity_measured
-        integral = self.integral[idx] + error * self.dt_s
-        limit = g.integral_limit_rad_s
-        self.integral[idx] = np.minimum(np.maximum(integral, -limit), limit)
+        self._integrate(idx, error)
         factor = _per_joint(independent, swing_joints, g.swing_gain_factor) * self.derated[idx]
         self._last_gain_factor = factor
         pi_term = factor * (g.kv_per_s * error + g.ki_per_s2 * self.integral[idx])
@@ -148,11 +146,13 @@ class JointVelocityLoop:
         tick (|Δa_I| 12 -> 130 rad/s² over 4 s) and the corner T_step 0.7 s / step 0.2 m /
         A 0.22 m / h_z 0.10 m fell at 7.0 s with the programme solved exactly.
         """
-        g, idx = self.gains, np.array(self.previous_independent)
-        tracking = correction / (self._last_gain_factor * g.kv_per_s)
-        integral = self.integral[idx] + tracking * self.dt_s
-        limit = g.integral_limit_rad_s
-        self.integral[idx] = np.minimum(np.maximum(integral, -limit), limit)
+        tracking = correction / (self._last_gain_factor * self.gains.kv_per_s)
+        self._integrate(np.array(self.previous_independent), tracking)
+
+    def _integrate(self, idx: np.ndarray, rate: np.ndarray) -> None:
+        """Add ``rate`` [rad/s] over one tick to the integrals of joints ``idx``, within bounds."""
+        limit = self.gains.integral_limit_rad_s
+        self.integral[idx] = np.clip(self.integral[idx] + rate * self.dt_s, -limit, limit)
 
 
 @cache
