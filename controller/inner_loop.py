@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from functools import cache
 
 import numpy as np
-from scipy.optimize import nnls
+from scipy.optimize import lsq_linear, nnls
 
 from controller.jacobians import ConstrainedBasis
 from controller.kinematics import N_BASE, KinematicState
@@ -40,6 +40,7 @@ TOE_FREE_ROWS = [1, 2]  # the CoP x rows of the sole margins
 INTERNAL_WRENCH_SCALE = 100.0  # [N per unit of z]: internal wrenches cost 1e-4 of a_I [rad/s²]
 ELASTIC_WEIGHT = 1e6  # cost of a violated margin [per (N or N·m)²] when no point meets all
 LDP_INFEASIBLE = 1e-14  # -ρ[n] below this: |y| > 1e7 times the farthest row's distance
+NNLS_ITERATIONS_PER_SIZE = 50  # nnls's iteration limit per row and column of its matrix
 _PER_COMPONENT = np.array([1.0, 1.0, 1.0, *[SOLE_MOMENT_ARM_M**2] * 3])  # force, moment weights
 # Joints whose faulty encoder is poorly reconstructed from the foot-position sensor (see derate)
 _POORLY_RECONSTRUCTED = np.array([name.startswith(("ankle", "hip_z")) for name in JOINT_NAMES])
@@ -326,11 +327,21 @@ def _least_distance(G: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, bool]:
     E = np.concatenate([G.T, h[None, :]], axis=0)
     f = np.zeros(n + 1)
     f[n] = 1.0
-    u = nnls(E, f, maxiter=50 * (n + 1 + len(h)))[0]
+    u = _nonnegative_least_squares(E, f)
     rho = E @ u - f
     if rho[n] == 0.0:
         return np.zeros(n), False
     return -k * rho[:n] / rho[n], bool(-rho[n] >= LDP_INFEASIBLE)
+
+
+def _nonnegative_least_squares(E: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """argmin |E u - f| over u >= 0: Lawson and Hanson's active set (`nnls`); should it reach its
+    iteration limit (never seen in a walk; `nnls` then raises), bounded-variable least squares,
+    which returns its best point instead (the same optimum on the recorded tick, 4 ms a solve)."""
+    try:
+        return nnls(E, f, maxiter=int(NNLS_ITERATIONS_PER_SIZE * sum(E.shape)))[0]
+    except RuntimeError:
+        return np.asarray(lsq_linear(E, f, bounds=(0.0, np.inf), method="bvls").x)
 
 
 def _closest_feasible_on(

@@ -4,7 +4,9 @@ Fixed cycle order at every tick k (t = k·dt_control): pushes due at t are appli
 true state at t is recorded with the measurements the controller gets and the command it
 returns; the plant advances one control period. The run ends at the duration, at a fall
 (``fell=True`` and the recording up to the fall, not an exception), when ``stop_when(state)``
-holds, or when ``cancel()`` returns true (checked every tick).
+holds, or when ``cancel()`` returns true (checked every tick). A controller that raises (a
+defect or a numerical failure, not a fall) ends the run with `ControllerError`, which carries
+the tick's time, so a trial or a campaign reports it in one line instead of a traceback.
 
 An EMG processor (`controller.emg.EmgProcessor`), when given, turns each reading's raw surface
 EMG into the τ_EMG the controller receives (``Measurements.emg_torque_nm``).
@@ -30,6 +32,14 @@ from sessions.recording import Recorder, RecordingError
 from sim.plant import Plant, TrueState
 
 PROGRESS_EVERY_S = 0.05  # simulated time between progress reports [s]
+
+
+class ControllerError(RuntimeError):
+    """The controller raised at a tick: the original exception's text, and the tick's time [s]."""
+
+    def __init__(self, message: str, t_s: float) -> None:
+        super().__init__(message)
+        self.t_s = t_s
 
 
 class Controller(Protocol):
@@ -152,7 +162,11 @@ def run_closed_loop(
             plant.apply_push(np.array(push.force_n, dtype=float), push.duration_s)
         state = plant.true_state()
         t0 = time.perf_counter_ns()
-        command = controller.step(meas)
+        try:
+            command = controller.step(meas)
+        except Exception as exc:  # whatever it is, the trial ends here and says so
+            reason = f"the controller failed ({type(exc).__name__}: {exc})"
+            raise ControllerError(reason, t) from exc
         tick_ns[k] = time.perf_counter_ns() - t0
         recorder.append(state_channels(meas, command, state))
         ticks = k + 1

@@ -49,7 +49,7 @@ from sessions.compliance_metrics import compliance_metrics
 from sessions.emg_calibration import calibrate_patient_emg
 from sessions.fall import FallDetector
 from sessions.gait_metrics import walking_metrics
-from sessions.loop import Controller, LoopResult, Progress, Push, run_closed_loop
+from sessions.loop import Controller, ControllerError, LoopResult, Progress, Push, run_closed_loop
 from sessions.perturbations import FaultSpec, MismatchSpec
 from sessions.recording import Recorder, Recording
 from sim.body import (
@@ -415,6 +415,8 @@ def run_trial(
         )
     except PlantError as exc:
         raise TrialError(f"the simulation failed: {exc}", exc.t_s) from exc
+    except ControllerError as exc:
+        raise TrialError(str(exc), exc.t_s) from exc
     finally:
         plant.close()
     recording_path = recorder.save(out_dir / "recording.npz")

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize, nnls
 
+from controller import inner_loop
 from controller.inner_loop import _closest_feasible
 
 CASE = Path(__file__).parent / "data" / "cop_programme_double_stance.npz"
@@ -63,3 +64,12 @@ def test_an_infeasible_programme_returns_the_least_violation() -> None:
     r = np.array([1.0, 0.0, -1.0])
     x = _closest_feasible(np.array([3.0, 2.0]), G, r)
     np.testing.assert_allclose(x, [0.5, 2.0], atol=1e-5)
+
+
+def test_at_the_iteration_limit_the_programme_still_returns_the_closest_point(monkeypatch) -> None:
+    """`nnls` raises at its iteration limit; the bounded-variable fallback finds the same point."""
+    monkeypatch.setattr(inner_loop, "NNLS_ITERATIONS_PER_SIZE", 0.1)  # 3 iterations: 11 needed
+    target, G, r = _case()
+    x = _closest_feasible(target, G, r)
+    assert (G @ x - r).min() >= -1e-6 * np.abs(r).max()
+    assert np.linalg.norm(x - target) == pytest.approx(43.6, abs=0.05)

@@ -1,0 +1,43 @@
+"""A controller that raises ends the trial with one clear error carrying the tick's time."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from controller.messages import Command, Measurements
+from controller.posture import PostureController
+from sessions import trial
+from sessions.trial import ScenarioRun, TrialConfig, TrialError, run_trial
+from sim.body import BodyModel
+
+DEFECT_AT_S = 0.25
+
+
+class _DefectAt:
+    """The real posture controller with a defect that raises from ``DEFECT_AT_S`` on (the
+    product's controllers cannot be made to fail on demand)."""
+
+    def __init__(self, inner: PostureController) -> None:
+        self.inner = inner
+
+    def step(self, meas: Measurements) -> Command:
+        if meas.t_s >= DEFECT_AT_S:
+            raise ZeroDivisionError("float division by zero")
+        return self.inner.step(meas)
+
+
+def _defective_stand(config: TrialConfig, body: BodyModel, dt_s: float) -> ScenarioRun:
+    q0 = body.neutral_standing()
+    return ScenarioRun(_DefectAt(PostureController(body.model, q0)), 1.0, q0)
+
+
+def test_a_raising_controller_ends_the_trial_with_its_time_and_reason(
+    tmp_path: Path, monkeypatch
+) -> None:
+    monkeypatch.setitem(trial.SCENARIOS, "stand", _defective_stand)
+    with pytest.raises(TrialError) as failure:
+        run_trial(TrialConfig(scenario="stand"), tmp_path)
+    assert failure.value.t_s == pytest.approx(DEFECT_AT_S, abs=1.5e-3)
+    assert str(failure.value) == "the controller failed (ZeroDivisionError: float division by zero)"
