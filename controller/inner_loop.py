@@ -193,7 +193,7 @@ class SoleLimits:
     usable_fraction: float = 0.8
     min_normal_force_n: float = 5.0
     friction: float = 0.5  # friction coefficient the controller relies on (below the real one)
-    torsion_radius_m: float = 0.04  # yaw moment allowed per unit of tangential friction [m]
+    torsion_radius_m: float = 0.04  # a toe line's yaw moment per unit of tangential friction [m]
 
 
 def inverse_dynamics(
@@ -362,8 +362,8 @@ def _sole_margin_map(
     """Margins (>= 0 when feasible) of the stacked sole wrenches: m = C·F - c.
 
     Per sole, in its own frame: load above the minimum; CoP x = -m_y/f_z, CoP y = m_x/f_z
-    inside the usable box (|CoP| <= l  <=>  l f_z -+ m >= 0); |f_x|, |f_y| <= μ f_z and
-    |m_z| <= μ ρ f_z (friction pyramid and torsion).
+    inside the usable box (|CoP| <= l  <=>  l f_z -+ m >= 0); |f_x|, |f_y| <= μ f_z; the yaw
+    moment inside the contact wrench cone (`_sole_margin_rows`).
     """
     blocks = []
     to_sole = np.zeros((6, 6))
@@ -386,11 +386,20 @@ def _sole_margin_map(
 
 @cache
 def _sole_margin_rows(soles: SoleLimits, toe: bool = False) -> np.ndarray:
-    """(11, 6) rows of `_sole_margin_map` for one sole wrench in its own frame (read-only); 9
-    rows on a toe line."""
+    """Rows of `_sole_margin_map` for one sole wrench (f, m) at the sole centre, in its own
+    frame (read-only): load, CoP box and friction pyramid (9 rows), then the yaw moment.
+
+    A flat sole's yaw moment is bounded by the contact wrench cone of its usable rectangle, half
+    sides X, Y, with friction pyramids μ at its corners (Caron, Pham and Nakamura, "Stability of
+    surface contacts for humanoid robots", ICRA 2015): for every sign pair s, t = ±1, 8 rows
+    ±m_z <= μ (X + Y) f_z - s (Y f_x ± μ m_x) - t (X f_y ± μ m_y). The bound shrinks as the CoP
+    nears an edge and is zero at a corner, where the sole can only pivot (the constant
+    |m_z| <= 0.02·f_z it replaces let the stance foot of a fast, wide swing spin on its corner).
+    A toe line (7 rows: no CoP x rows) keeps |m_z| <= μ ρ f_z.
+    """
     lx = soles.usable_fraction * soles.half_length_m
     ly = soles.usable_fraction * soles.half_width_m
-    mu, mu_rho = soles.friction, soles.friction * soles.torsion_radius_m
+    mu = soles.friction
     local = np.array(
         [
             [0, 0, 1, 0, 0, 0],
@@ -402,12 +411,22 @@ def _sole_margin_rows(soles: SoleLimits, toe: bool = False) -> np.ndarray:
             [1, 0, mu, 0, 0, 0],
             [0, -1, mu, 0, 0, 0],
             [0, 1, mu, 0, 0, 0],
-            [0, 0, mu_rho, 0, 0, -1],
-            [0, 0, mu_rho, 0, 0, 1],
         ],
         dtype=float,
     )
     if toe:
+        mu_rho = mu * soles.torsion_radius_m
+        yaw = np.array([[0, 0, mu_rho, 0, 0, -1], [0, 0, mu_rho, 0, 0, 1]], dtype=float)
         local = np.delete(local, TOE_FREE_ROWS, axis=0)
+    else:
+        yaw = np.array(
+            [
+                [-s * ly, -t * lx, mu * (lx + ly), side * s * mu, side * t * mu, side]
+                for side in (1, -1)
+                for s in (1, -1)
+                for t in (1, -1)
+            ]
+        )
+    local = np.concatenate([local, yaw])
     local.setflags(write=False)
     return local

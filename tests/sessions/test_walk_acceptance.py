@@ -42,7 +42,6 @@ def test_the_patents_experiment_walks_ten_strides_start_to_stop(tmp_path: Path) 
 # The corners of T_step 0.7-1.4 s, step 0.2-0.55 m, A 0.22-0.40 m, h_z 0.04-0.10 m that fall,
 # with what was measured (fall time, strides completed of 2).
 FALLS = {
-    (0.7, 0.20, 0.40, 0.10): "falls at 5.7 s (1 stride)",
     (0.7, 0.55, 0.22, 0.04): "falls at 3.7 s (0 strides)",
     (0.7, 0.55, 0.22, 0.10): "falls at 3.5 s (0 strides)",
     (0.7, 0.55, 0.40, 0.04): "falls at 3.7 s (0 strides)",
