@@ -415,8 +415,11 @@ def _sole_margin_rows(soles: SoleLimits, toe: bool = False) -> np.ndarray:
         dtype=float,
     )
     if toe:
-        mu_rho = mu * soles.torsion_radius_m
-        yaw = np.array([[0, 0, mu_rho, 0, 0, -1], [0, 0, mu_rho, 0, 0, 1]], dtype=float)
+        # Two corners (X, ±Y), the yaw moment about the line's middle m_z - X f_y.
+        x = soles.half_length_m
+        yaw = np.array(
+            [[a * ly, a * s * x, mu * ly, s * mu, 0, -a * s] for a in (1, -1) for s in (1, -1)]
+        )
         local = np.delete(local, TOE_FREE_ROWS, axis=0)
     else:
         yaw = np.array(
