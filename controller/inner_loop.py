@@ -204,6 +204,7 @@ def inverse_dynamics(
     soles: SoleLimits,
     stiff_joints: tuple[int, ...] = (),
     given_torque: tuple[tuple[int, ...], np.ndarray] = ((), np.zeros(0)),
+    torque_bounds_nm: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Block 25: torques τ (12,) [N·m], planned sole wrenches (k, 6), correction Δa_I [rad/s²].
 
@@ -211,9 +212,10 @@ def inverse_dynamics(
     not. The sole wrenches are F = F_0 + F_a a_I + N z, with N a basis of the internal wrenches
     of double stance (they change no motion). The demanded acceleration a_I is replaced by the
     closest one, and the internal wrench z by the smallest one, for which every supporting sole
-    keeps a compressive load, its centre of pressure inside the usable part of the sole and its
-    force and yaw moment inside the friction pyramid: a small quadratic programme, solved
-    exactly (`_closest_feasible`; everything is affine in a_I and z). The corrections of the
+    keeps a compressive load and its wrench inside the contact wrench cone of the usable part of
+    the sole (`_sole_margin_rows`) and, given ``torque_bounds_nm`` (lower, upper: (12,) each
+    [N·m]), every joint the motors drive keeps its τ between them: a small quadratic programme,
+    solved exactly (`_closest_feasible`; everything is affine in a_I and z). The corrections of the
     joints in ``stiff_joints`` (the swinging leg) cost `STIFF_JOINT_COST` times more, so the
     balance is corrected with the stance leg and the body while the swing foot stays on its path.
     ``given_torque`` (joints, torques [N·m]): joints whose torque is not the motors' to choose
@@ -244,20 +246,25 @@ def inverse_dynamics(
     n = len(accel_ind)
     target = np.concatenate([accel_ind / scale, np.zeros(internal.shape[1])])
     jc_joints = basis.contact_jacobian[:, N_BASE:]
+    # The joint torques τ = τ_0 + T x, affine in the programme's variables x.
+    m_joints = kin.mass_matrix[N_BASE:]
+    tau_0 = m_joints @ a_drift + kin.nonlinear_effects[N_BASE:] - jc_joints.T @ wrench_0
+    T = np.concatenate(
+        [(m_joints @ basis.S - jc_joints.T @ wrench_a) * scale, -jc_joints.T @ internal], axis=1
+    )
+    if torque_bounds_nm is not None:  # lower <= τ <= upper on the joints the motors drive
+        driven = np.setdiff1d(np.arange(N_JOINTS), joints)
+        lower, upper = (bound[driven] for bound in torque_bounds_nm)
+        G = np.concatenate([G, -T[driven], T[driven]])
+        r = np.concatenate([r, tau_0[driven] - upper, lower - tau_0[driven]])
     if joints:
-        # τ_j = τ_0 + T x on the given joints, in the programme's variables x.
-        rows = kin.mass_matrix[N_BASE + np.array(joints)]
-        jc_t = jc_joints[:, list(joints)].T
-        tau_0 = rows @ a_drift + kin.nonlinear_effects[N_BASE + np.array(joints)]
-        tau_0 = tau_0 - jc_t @ wrench_0
-        T = np.concatenate([(rows @ basis.S - jc_t @ wrench_a) * scale, -jc_t @ internal], axis=1)
-        solution = _closest_feasible_on(target, G, r, T, np.asarray(torque) - tau_0)
+        given = list(joints)
+        solution = _closest_feasible_on(target, G, r, T[given], np.asarray(torque) - tau_0[given])
     else:
         solution = _closest_feasible(target, G, r)
     accel = solution[:n] * scale
     wrench = wrench_0 + wrench_a @ accel + internal @ solution[n:]
-    a = basis.S @ accel + a_drift
-    tau = kin.mass_matrix[N_BASE:] @ a + kin.nonlinear_effects[N_BASE:] - jc_joints.T @ wrench
+    tau = tau_0 + T @ solution
     return tau, basis.sole_wrenches(wrench), accel - accel_ind
 
 

@@ -94,6 +94,7 @@ KNEE_ROWS_FULL_RAD = 0.15
 KNEE_ROWS_OFF_RAD = 0.35
 TOE_OFF_MAX_SHARE = 0.5  # the rear foot rolls only once its planned load share is below this
 TOE_OFF_ANKLE_MARGIN_RAD = 0.05  # the rolling foot's ankle is held this far inside its limit
+TORQUE_LIMIT_MARGIN_NM = 0.01  # the command keeps this far inside each limit (rounding: 1e-12)
 ANKLE_Y = tuple(JOINT_NAMES.index("ankle_y_" + side) for side in SIDES)
 SWING_FLATTEN_S = 0.15  # after a toe-off the swing sole flattens over this time [s]
 
@@ -162,6 +163,7 @@ class WalkingController:
     ) -> None:
         self.nominal = NominalModel(model)
         self.lower_limit_rad = model.lowerPositionLimit[7:].copy()
+        self.torque_limit_nm = model.effortLimit[6:] - TORQUE_LIMIT_MARGIN_NM
         self.unpowered = tuple(sorted(unpowered))
         usable = soles.usable_fraction
         self.stiffening = Stiffening(usable * soles.half_length_m, usable * soles.half_width_m)
@@ -308,14 +310,16 @@ class WalkingController:
         )
         share = np.asarray(ref.load_share_ref, dtype=float)
         given = (self.unpowered, np.asarray(meas.emg_torque_nm)[list(self.unpowered)])
+        tau_aux, share_error = self.load_transfer.update(est.kin, basis, est.vertical_load_n, share)
+        damping = dependent_damping(basis, self.gains.inner, velocity_ref, est.v)
+        added = tau_aux + damping - meas.emg_torque_nm  # on top of the inverse dynamics
+        bounds = (-self.torque_limit_nm - added, self.torque_limit_nm - added)
         tau, wrench, accel_correction = inverse_dynamics(
-            est.kin, basis, accel, share, self.soles, swing_joints, given
+            est.kin, basis, accel, share, self.soles, swing_joints, given, bounds
         )
         self.velocity_loop.back_calculate(accel_correction)
         self.patient_intent.observe(tau)
-        tau_aux, share_error = self.load_transfer.update(est.kin, basis, est.vertical_load_n, share)
-        damping = dependent_damping(basis, self.gains.inner, velocity_ref, est.v)
-        tau = tau + tau_aux + damping - meas.emg_torque_nm
+        tau = tau + added
         return Command(
             joint_torque_nm=tau,
             diagnostics={
