@@ -1,0 +1,46 @@
+"""The inverse dynamics with torque bounds: the CoP programme keeps every driven joint's torque
+between them, and the motion it plans is the one those torques make on the plant's dynamics."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controller.inner_loop import SoleLimits, inverse_dynamics
+from controller.jacobians import constrained_basis, partition
+from controller.kinematics import N_BASE, NominalModel
+from controller.messages import JOINT_NAMES
+from sim.body import build_body
+from tests.controller.test_given_torque import _single_stance_dynamics
+
+SUPPORT = 0  # single stance on the left foot
+
+
+def test_a_bounded_joint_stays_in_its_bounds_and_the_others_take_the_correction() -> None:
+    body = build_body()
+    q = body.neutral_standing()
+    q[7 + JOINT_NAMES.index("hip_y_r")] = -0.3  # the right thigh forward, its knee flexed
+    q[7 + JOINT_NAMES.index("knee_r")] = 0.6
+    for name, angle in (("hip_x_l", -0.2), ("ankle_x_l", 0.2), ("hip_x_r", -0.2)):
+        q[7 + JOINT_NAMES.index(name)] = angle  # the left sole under the COG: balanced
+    kin = NominalModel(body.model).update(q, np.zeros(18))
+    basis = constrained_basis(kin, partition((SUPPORT,)))
+    limits = SoleLimits(body.foot.length_m / 2, body.foot.width_m / 2)
+    accel_ind = np.random.default_rng(5).normal(0.0, 0.3, 12)  # [rad/s²]
+    share = np.array([1.0, 0.0])
+    free_tau, _, free_correction = inverse_dynamics(kin, basis, accel_ind, share, limits)
+    assert np.linalg.norm(free_correction) < 1e-9  # feasible as demanded without bounds
+    hip = JOINT_NAMES.index("hip_x_l")  # the stance hip, which holds the body sideways
+    upper = np.full(12, 1000.0)
+    upper[hip] = free_tau[hip] - 20.0  # 20 N·m less than the demand needs
+    lower = upper - 2000.0
+    tau, wrench, delta = inverse_dynamics(
+        kin, basis, accel_ind, share, limits, torque_bounds_nm=(lower, upper)
+    )
+    assert tau[hip] == pytest.approx(upper[hip], abs=1e-9)  # the bound is met, and binds
+    assert np.all(tau <= upper + 1e-9) and np.all(tau >= lower - 1e-9)
+    assert np.linalg.norm(delta) > 0.1  # [rad/s²]: the motion gave way
+    assert wrench[0][2] > limits.min_normal_force_n
+    a = _single_stance_dynamics(body, q, tau)
+    planned = basis.S @ (accel_ind + delta) + basis.drift
+    np.testing.assert_allclose(a[N_BASE:], planned[N_BASE:], atol=1e-6 * np.abs(planned).max())
