@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from controller import linalg
 from controller.emg import EnvelopeFilter
 from controller.jacobians import ConstrainedBasis
 
@@ -48,7 +49,7 @@ def admittance_velocity(
     j_dep = basis.joint_dependency
     t_dep = emg_torque_nm[list(part.dependent)]
     lhs = np.eye(len(part.independent)) + j_dep.T @ j_dep
-    return admittance * np.linalg.solve(lhs, t_ind + j_dep.T @ t_dep)
+    return admittance * linalg.solve(lhs, t_ind + j_dep.T @ t_dep)
 
 
 class PatientIntent:

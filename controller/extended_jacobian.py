@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controller import linalg
+
 _EPS = float(np.finfo(float).eps)
 
 
@@ -51,12 +53,12 @@ def solve_extended(
     target = np.concatenate([t.target for t in tasks])
     weight = np.concatenate([t.weight for t in tasks])
     weighted = weight[:, None] * jac
-    u, s, vt = np.linalg.svd(weighted, full_matrices=False)
+    u, s, vt = linalg.svd(weighted)
     tol = s[0] * max(weighted.shape) * _EPS
     inv_s = np.where(s > tol, s / (s * s + damping * damping), 0.0)
     joint_velocity = vt.T @ (inv_s * (u.T @ (weight * target)))
     plain = jac[: sum(len(t.jacobian) for t in tasks[:n_cartesian_blocks])]  # the first blocks
-    plain_s = np.linalg.svd(plain, compute_uv=False)
+    plain_s = linalg.singular_values(plain)
     return WlsSolution(
         joint_velocity=joint_velocity,
         condition_plain=_condition(plain_s, plain.shape),

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from controller import linalg
 from controller.jacobians import ConstrainedBasis
 from controller.kinematics import N_BASE, KinematicState
 from controller.messages import N_JOINTS
@@ -54,8 +55,8 @@ class LoadTransferControl:
         error = share_ref * total - vertical_load_n
         e_diff = float(error[0] - error[1])
         jc = basis.contact_jacobian
-        inv_m_jct = np.linalg.solve(kin.mass_matrix, jc.T)
-        dF_dtau = -np.linalg.solve(jc @ inv_m_jct, inv_m_jct[N_BASE:].T)
+        inv_m_jct = linalg.solve(kin.mass_matrix, jc.T)
+        dF_dtau = -linalg.solve(jc @ inv_m_jct, inv_m_jct[N_BASE:].T)
         m_aux = dF_dtau[np.ix_(basis.vertical_rows, dependent)]
         g = m_aux[0] - m_aux[1]
         norm2 = float(g @ g)

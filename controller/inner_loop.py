@@ -28,6 +28,7 @@ from functools import cache
 import numpy as np
 from scipy.optimize import lsq_linear, nnls
 
+from controller import linalg
 from controller.jacobians import ConstrainedBasis
 from controller.kinematics import N_BASE, KinematicState
 from controller.messages import JOINT_NAMES, N_JOINTS
@@ -266,7 +267,7 @@ def _null_space(matrix: np.ndarray) -> np.ndarray:
     rows, columns = matrix.shape
     if rows == columns:  # single stance: regular, no internal wrench (no SVD needed)
         return np.zeros((columns, 0))
-    _, s, vt = np.linalg.svd(matrix)
+    _, s, vt = linalg.svd(matrix, full_matrices=True)
     return vt[len(s) :].T
 
 
@@ -280,7 +281,7 @@ def _wrench_distribution(
     """
     supports = basis.partition.supports
     if len(supports) == 1:
-        return np.linalg.inv(jc_base_t)
+        return linalg.inv(jc_base_t)
     sizes = [m.shape[1] for m in basis.to_sole_wrench]
     inv_w = np.concatenate(
         [
@@ -289,7 +290,7 @@ def _wrench_distribution(
         ]
     )
     weighted = inv_w[:, None] * jc_base_t.T
-    return weighted @ np.linalg.inv(jc_base_t @ weighted)
+    return weighted @ linalg.inv(jc_base_t @ weighted)
 
 
 def _closest_feasible(target: np.ndarray, G: np.ndarray, r: np.ndarray) -> np.ndarray:

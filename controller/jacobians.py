@@ -29,6 +29,7 @@ from functools import cache, cached_property
 import numpy as np
 import pinocchio as pin
 
+from controller import linalg
 from controller.kinematics import N_BASE, KinematicState
 from controller.messages import JOINT_NAMES, N_JOINTS, SIDES
 
@@ -173,7 +174,7 @@ def constrained_basis(
     cols_i, cols_d = part.independent_columns, part.dependent_columns
     jc_d = jc[:, cols_d]
     rhs = -np.concatenate([jc[:, cols_i], drift_c[:, None]], axis=1)
-    solved = np.linalg.solve(jc_d, rhs)
+    solved = linalg.solve(jc_d, rhs)
     S = np.zeros((NV, len(cols_i)))
     S[cols_i, np.arange(len(cols_i))] = 1.0
     S[cols_d] = solved[:, :-1]

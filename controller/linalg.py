@@ -1,0 +1,45 @@
+"""Dense linear algebra of the controller tick, straight through LAPACK.
+
+The same LAPACK routines `numpy.linalg` calls (dgesdd, dgesv) from the same OpenBLAS, so the
+results are bit for bit numpy's, without its per-call wrapping (some 10-15 µs a call on the
+tick's small matrices). Results are returned C-ordered like numpy's: a product with a
+Fortran-ordered operand takes another BLAS path and rounds differently. float64 only; failures
+raise `LinAlgError` as numpy does.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.linalg import LinAlgError
+from scipy.linalg import lapack
+
+_gesdd, _gesv = lapack.get_lapack_funcs(("gesdd", "gesv"), dtype=np.float64)
+
+
+def svd(matrix: np.ndarray, full_matrices: bool = False) -> tuple[np.ndarray, ...]:
+    """(u, s, vt) of ``matrix``, as `numpy.linalg.svd` (reduced unless ``full_matrices``)."""
+    u, s, vt, info = _gesdd(matrix, compute_uv=1, full_matrices=int(full_matrices))
+    if info != 0:
+        raise LinAlgError("SVD did not converge")
+    return np.ascontiguousarray(u), s, np.ascontiguousarray(vt)
+
+
+def singular_values(matrix: np.ndarray) -> np.ndarray:
+    """Singular values of ``matrix``, descending, as `numpy.linalg.svd(compute_uv=False)`."""
+    _, s, _, info = _gesdd(matrix, compute_uv=0)
+    if info != 0:
+        raise LinAlgError("SVD did not converge")
+    return s
+
+
+def solve(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """x with ``matrix`` x = ``rhs`` (a vector or columns), as `numpy.linalg.solve`."""
+    _, _, x, info = _gesv(matrix, rhs)
+    if info != 0:
+        raise LinAlgError("Singular matrix")
+    return np.ascontiguousarray(x)
+
+
+def inv(matrix: np.ndarray) -> np.ndarray:
+    """The inverse of a square ``matrix``, as `numpy.linalg.inv` (a solve against I)."""
+    return solve(matrix, np.eye(len(matrix)))
