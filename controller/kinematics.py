@@ -49,7 +49,7 @@ class NominalModel:
         self.data = model.createData()
         self.sole_frames = tuple(model.getFrameId(f"{name}_sole") for name in FOOT_NAMES)
         self.total_mass_kg = float(sum(inertia.mass for inertia in model.inertias))
-        self._lower = np.tril_indices(model.nv, -1)
+        self._upper = np.triu(np.ones((model.nv, model.nv), dtype=bool))  # where M is computed
 
     def configuration(self, base_position_m: np.ndarray, base_rotation: np.ndarray, joints):
         """Assemble q [nq] from a base pose and the 12 joint angles [rad]."""
@@ -61,6 +61,13 @@ class NominalModel:
         pin.framesForwardKinematics(self.model, self.data, q)
         return [self.data.oMf[f].copy() for f in self.sole_frames]
 
+    def sole_positions_m(self, q: np.ndarray) -> np.ndarray:
+        """(2, 3) world positions [m] of both sole centres at configuration q (forward kinematics
+        only)."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        placements = self.data.oMf
+        return np.array([placements[f].translation for f in self.sole_frames])
+
     def update(self, q: np.ndarray, v: np.ndarray) -> KinematicState:
         model, data = self.model, self.data
         # One pass: placements, velocities, accelerations at a = 0 (the drift), joint Jacobians,
@@ -68,14 +75,16 @@ class NominalModel:
         pin.computeAllTerms(model, data, q, v)
         pin.updateFramePlacements(model, data)
         lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        placements = data.oMf
         jac, drift, pos, rot = [], [], [], []
         for f in self.sole_frames:
             jac.append(pin.getFrameJacobian(model, data, f, lwa))
             drift.append(pin.getFrameAcceleration(model, data, f, lwa).vector)
-            pos.append(data.oMf[f].translation)
-            rot.append(data.oMf[f].rotation)
-        mass_matrix = data.M.copy()  # upper triangle only: mirror it
-        mass_matrix[self._lower] = mass_matrix.T[self._lower]
+            placement = placements[f]
+            pos.append(placement.translation)
+            rot.append(placement.rotation)
+        upper = data.M  # only the upper triangle is computed: mirror it
+        mass_matrix = np.where(self._upper, upper, upper.T)
         return KinematicState(
             com_m=data.com[0].copy(),
             com_jacobian=data.Jcom.copy(),
