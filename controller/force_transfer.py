@@ -50,14 +50,14 @@ class LoadTransferControl:
         if len(basis.partition.supports) < 2 or not basis.partition.dependent:
             self.reset()
             return self.tau_aux, 0.0
-        dependent = np.array(basis.partition.dependent, dtype=int)
+        dependent = basis.partition.dependent_joints
         total = float(vertical_load_n.sum())
         error = share_ref * total - vertical_load_n
         e_diff = float(error[0] - error[1])
         jc = basis.contact_jacobian
         inv_m_jct = linalg.solve(kin.mass_matrix, jc.T)
         dF_dtau = -linalg.solve(jc @ inv_m_jct, inv_m_jct[N_BASE:].T)
-        m_aux = dF_dtau[np.ix_(basis.vertical_rows, dependent)]
+        m_aux = dF_dtau[basis.partition.vertical_rows][:, dependent]
         g = m_aux[0] - m_aux[1]
         norm2 = float(g @ g)
         if norm2 > 1e-12:

@@ -56,6 +56,26 @@ class JointPartition:
         """Columns of v that are dependent: the floating base, then the dependent joints."""
         return _read_only(np.array(list(range(N_BASE)) + [N_BASE + j for j in self.dependent]))
 
+    @cached_property
+    def dependent_joints(self) -> np.ndarray:
+        """`dependent` as an index array (read-only)."""
+        return _read_only(np.array(self.dependent, dtype=int))
+
+    @cached_property
+    def vertical_rows(self) -> np.ndarray:
+        """Rows of each support's vertical force in the stacked contact forces (read-only): a
+        flat sole has 6 forces, a toe line 5."""
+        sizes = [5 if f == self.toe_foot else 6 for f in self.supports]
+        return _read_only(np.cumsum([0, *sizes[:-1]]) + 2)
+
+    @cached_property
+    def independent_selection(self) -> np.ndarray:
+        """(18, n_ind) S's rows of the independent columns, the identity; the others zero
+        (read-only)."""
+        selection = np.zeros((NV, len(self.independent)))
+        selection[self.independent_columns, np.arange(len(self.independent))] = 1.0
+        return _read_only(selection)
+
 
 def _read_only(values: np.ndarray) -> np.ndarray:
     values.setflags(write=False)
@@ -94,12 +114,6 @@ class ConstrainedBasis:
     drift: np.ndarray  # (18,) acceleration at a_I = 0 keeping the soles fixed
     contact_jacobian: np.ndarray  # (m, 18): 6 rows per flat sole, 5 for a toe line
     to_sole_wrench: tuple[np.ndarray, ...]  # per support (6, rows): contact forces -> wrench
-
-    @property
-    def vertical_rows(self) -> np.ndarray:
-        """Rows of the vertical force of each support in the stacked contact forces."""
-        sizes = [m.shape[1] for m in self.to_sole_wrench]
-        return np.cumsum([0, *sizes[:-1]]) + 2
 
     def sole_wrenches(self, forces: np.ndarray) -> np.ndarray:
         """(k, 6) world wrench [N, N·m] about each supporting sole centre of stacked forces."""
@@ -175,8 +189,7 @@ def constrained_basis(
     jc_d = jc[:, cols_d]
     rhs = -np.concatenate([jc[:, cols_i], drift_c[:, None]], axis=1)
     solved = linalg.solve(jc_d, rhs)
-    S = np.zeros((NV, len(cols_i)))
-    S[cols_i, np.arange(len(cols_i))] = 1.0
+    S = part.independent_selection.copy()
     S[cols_d] = solved[:, :-1]
     drift = np.zeros(NV)
     drift[cols_d] = solved[:, -1]
