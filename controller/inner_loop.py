@@ -154,7 +154,8 @@ class JointVelocityLoop:
     def _integrate(self, idx: np.ndarray, rate: np.ndarray) -> None:
         """Add ``rate`` [rad/s] over one tick to the integrals of joints ``idx``, within bounds."""
         limit = self.gains.integral_limit_rad_s
-        self.integral[idx] = np.clip(self.integral[idx] + rate * self.dt_s, -limit, limit)
+        integral = self.integral[idx] + rate * self.dt_s
+        self.integral[idx] = np.minimum(np.maximum(integral, -limit), limit)
 
 
 @cache
@@ -319,11 +320,12 @@ def _least_distance(G: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, bool]:
     point at a finite distance (u is then a certificate: Gᵀu = 0, hᵀu = 1).
     """
     n = G.shape[1]
-    if np.all(h <= 0.0):
+    if (h <= 0.0).all():
         return np.zeros(n), True
     # Solved for y / k, k the distance to the farthest violated row, so |y / k| >= 1 stays
     # near 1 where |ρ| carries its digits (|y| of 1e5 came out wrong unscaled).
-    k = float(np.max(h / np.maximum(np.linalg.norm(G, axis=1), 1e-300)))
+    row_norms = np.sqrt(np.add.reduce(G * G, axis=1))
+    k = float((h / np.maximum(row_norms, 1e-300)).max())
     h = h / k
     E = np.concatenate([G.T, h[None, :]], axis=0)
     f = np.zeros(n + 1)

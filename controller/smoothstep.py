@@ -17,5 +17,5 @@ def smoothstep(s: Blend) -> tuple[Blend, Blend]:
     if isinstance(s, float | int):  # one number: no numpy call (this runs several times a tick)
         x = min(max(s, 0.0), 1.0)
         return x * x * (3.0 - 2.0 * x), 6.0 * x * (1.0 - x)
-    c = np.clip(s, 0.0, 1.0)
+    c = np.minimum(np.maximum(s, 0.0), 1.0)  # np.clip's values, without its dispatch
     return c * c * (3.0 - 2.0 * c), 6.0 * c * (1.0 - c)

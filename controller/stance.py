@@ -44,7 +44,10 @@ class Stance(Enum):
     @property
     def swing_foot(self) -> int:
         """The swinging foot, or -1 when both feet are on the ground."""
-        return {Stance.SINGLE_LEFT: 1, Stance.SINGLE_RIGHT: 0}.get(self, -1)
+        return _SWING_FOOT.get(self, -1)
+
+
+_SWING_FOOT = {Stance.SINGLE_LEFT: 1, Stance.SINGLE_RIGHT: 0}
 
 
 LIFT_OFF_LOAD_FRACTION = 0.05

@@ -56,6 +56,7 @@ reference slows the COG, which moves the ZMP forward (LIPM: p = c - c̈/ω²).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cache
 
@@ -337,7 +338,7 @@ class WalkingController:
                 "planned_cop_m": _planned_cop(wrench, supports, est),
                 "jacobian_condition_plain": solution.condition_plain,
                 "jacobian_condition_extended": solution.condition_extended,
-                "acceleration_correction_rad_s2": float(np.linalg.norm(accel_correction)),
+                "acceleration_correction_rad_s2": math.sqrt(accel_correction.dot(accel_correction)),
                 "admittance_rad_per_s_nm": admittance,
                 "patient_velocity_rad_s": _on_all_joints(v_patient, basis),
                 "patient_intent_torque_nm": intent,
@@ -547,12 +548,15 @@ def _on_all_joints(velocity_ind: np.ndarray, basis: ConstrainedBasis) -> np.ndar
     return out
 
 
+_COP_FROM_MOMENT = np.array([-1.0, 1.0])  # (m_y, m_x) / f_z -> CoP (x, y) offset
+
+
 def _planned_cop(wrench: np.ndarray, supports: tuple[int, ...], est: Estimate) -> np.ndarray:
     """Centre of pressure (x, y) [m] of the sole wrenches the inverse dynamics planned."""
     force = wrench[:, 2]
     if force.sum() <= 0.0:
         return est.cog_m[:2].copy()
     # Each sole's CoP: its centre + (-m_y, m_x) / f_z.
-    offset = wrench[:, [4, 3]] * [-1.0, 1.0] / np.maximum(force, 1.0)[:, None]
+    offset = wrench[:, [4, 3]] * _COP_FROM_MOMENT / np.maximum(force, 1.0)[:, None]
     points = est.kin.sole_position_m[list(supports), :2] + offset
     return force @ points / force.sum()
