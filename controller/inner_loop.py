@@ -36,6 +36,7 @@ from controller.messages import JOINT_NAMES, N_JOINTS
 MIN_SHARE = 0.01
 SOLE_MOMENT_ARM_M = 0.05
 STIFF_JOINT_COST = 100.0
+_STIFF_SCALE = 1.0 / np.sqrt(STIFF_JOINT_COST)  # a stiff joint's a per unit of x' = sqrt(cost)·a
 FREE_JOINT_COST = 0.01  # correction cost of a joint whose torque is given (unpowered)
 TOE_FREE_ROWS = [1, 2]  # the CoP x rows of the sole margins
 INTERNAL_WRENCH_SCALE = 100.0  # [N per unit of z]: internal wrenches cost 1e-4 of a_I [rad/s²]
@@ -117,7 +118,7 @@ class JointVelocityLoop:
         give: the programme puts the whole body on one sole's outer edge, then on the other's,
         and the stop rocks from foot to foot instead of coming to rest.
         """
-        g, idx = self.gains, np.array(independent)
+        g, idx = self.gains, _indices(independent)
         ref = np.zeros(N_JOINTS)
         ref[idx] = velocity_ref
         if independent != self.previous_independent:
@@ -149,13 +150,21 @@ class JointVelocityLoop:
         A 0.22 m / h_z 0.10 m fell at 7.0 s with the programme solved exactly.
         """
         tracking = correction / (self._last_gain_factor * self.gains.kv_per_s)
-        self._integrate(np.array(self.previous_independent), tracking)
+        self._integrate(_indices(self.previous_independent), tracking)
 
     def _integrate(self, idx: np.ndarray, rate: np.ndarray) -> None:
         """Add ``rate`` [rad/s] over one tick to the integrals of joints ``idx``, within bounds."""
         limit = self.gains.integral_limit_rad_s
         integral = self.integral[idx] + rate * self.dt_s
         self.integral[idx] = np.minimum(np.maximum(integral, -limit), limit)
+
+
+@cache
+def _indices(joints: tuple[int, ...]) -> np.ndarray:
+    """`joints` as an index array (read-only)."""
+    indices = np.array(joints)
+    indices.setflags(write=False)
+    return indices
 
 
 @cache
@@ -179,10 +188,11 @@ def dependent_damping(
     pure torque control of the dependent joints (the patent's idealisation) would not.
     """
     tau = np.zeros(N_JOINTS)
-    dependent = list(basis.partition.dependent)
-    if dependent:
-        wanted = joint_velocity_ref[dependent]
-        tau[dependent] = gains.dependent_damping_nms * (wanted - v[N_BASE + np.array(dependent)])
+    part = basis.partition
+    if part.dependent:
+        wanted = joint_velocity_ref[part.dependent_joints]
+        measured = v[part.dependent_columns[N_BASE:]]
+        tau[part.dependent_joints] = gains.dependent_damping_nms * (wanted - measured)
     return tau
 
 
@@ -233,7 +243,7 @@ def inverse_dynamics(
     internal = _null_space(jc_base_t) * INTERNAL_WRENCH_SCALE
     margins_w, margins_c = _sole_margin_map(basis, kin, soles)
     # Work in x' = sqrt(cost)·a, where the metric is the identity.
-    scale = _per_joint(basis.partition.independent, stiff_joints, 1.0 / np.sqrt(STIFF_JOINT_COST))
+    scale = _per_joint(basis.partition.independent, stiff_joints, _STIFF_SCALE)
     joints, torque = given_torque
     if joints:  # their accelerations are what the given torque decides: cheap to correct
         independent = basis.partition.independent

@@ -57,6 +57,11 @@ class JointPartition:
         return _read_only(np.array(list(range(N_BASE)) + [N_BASE + j for j in self.dependent]))
 
     @cached_property
+    def independent_joints(self) -> np.ndarray:
+        """`independent` as an index array (read-only)."""
+        return _read_only(np.array(self.independent, dtype=int))
+
+    @cached_property
     def dependent_joints(self) -> np.ndarray:
         """`dependent` as an index array (read-only)."""
         return _read_only(np.array(self.dependent, dtype=int))

@@ -542,9 +542,9 @@ def _on_all_joints(velocity_ind: np.ndarray, basis: ConstrainedBasis) -> np.ndar
     """(12,) joint rates [rad/s] of independent rates (n_ind,): θ̇_dep = J_θdep θ̇_ind."""
     out = np.zeros(N_JOINTS)
     part = basis.partition
-    out[list(part.independent)] = velocity_ind
+    out[part.independent_joints] = velocity_ind
     if part.dependent:
-        out[list(part.dependent)] = basis.joint_dependency @ velocity_ind
+        out[part.dependent_joints] = basis.joint_dependency @ velocity_ind
     return out
 
 
