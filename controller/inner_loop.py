@@ -135,7 +135,7 @@ class JointVelocityLoop:
         self._last_gain_factor = factor
         pi_term = factor * (g.kv_per_s * error + g.ki_per_s2 * self.integral[idx])
         if slow_rows is not None:
-            along = np.linalg.pinv(slow_rows) @ (slow_rows @ pi_term)
+            along = linalg.pinv(slow_rows) @ (slow_rows @ pi_term)
             pi_term = pi_term - (1.0 - g.stop_cog_gain_factor) * along
         return self.feedforward[idx] + pi_term
 

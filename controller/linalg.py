@@ -24,6 +24,16 @@ def svd(matrix: np.ndarray, full_matrices: bool = False) -> tuple[np.ndarray, ..
     return np.ascontiguousarray(u), s, np.ascontiguousarray(vt)
 
 
+def pinv(matrix: np.ndarray) -> np.ndarray:
+    """Moore-Penrose pseudo-inverse, as `numpy.linalg.pinv` with its default cutoff (singular
+    values below 1e-15 σ_max dropped) and its operations in its order."""
+    u, s, vt = svd(matrix)
+    large = s > 1e-15 * s.max()
+    s = np.divide(1.0, s, where=large, out=s)
+    s[~large] = 0.0
+    return np.matmul(vt.T, np.multiply(s[:, None], u.T))
+
+
 def singular_values(matrix: np.ndarray) -> np.ndarray:
     """Singular values of ``matrix``, descending, as `numpy.linalg.svd(compute_uv=False)`."""
     _, s, _, info = _gesdd(matrix, compute_uv=0)

@@ -299,13 +299,14 @@ class WalkingController:
         swing = self.stance.swing_foot
         swing_joints = self._leg_joints(swing) if swing >= 0 else ()
         stopping_on_both_feet = self.stop is not None and swing < 0
+        cog_rows = next(t.jacobian for t in tasks if t.name == "cog")  # J_com S, from _tasks
         accel = self.velocity_loop.acceleration(
             part.independent,
             velocity_ind,
             v_patient,
             v_ind,
             swing_joints,
-            est.kin.com_jacobian @ basis.S if stopping_on_both_feet else None,
+            cog_rows if stopping_on_both_feet else None,
         )
         share = np.asarray(ref.load_share_ref, dtype=float)
         given = (self.unpowered, np.asarray(meas.emg_torque_nm)[list(self.unpowered)])
