@@ -96,6 +96,7 @@ KNEE_ROWS_OFF_RAD = 0.35
 TOE_OFF_MAX_SHARE = 0.5  # the rear foot rolls only once its planned load share is below this
 TOE_OFF_ANKLE_MARGIN_RAD = 0.05  # the rolling foot's ankle is held this far inside its limit
 ANKLE_Y = tuple(JOINT_NAMES.index("ankle_y_" + side) for side in SIDES)
+_PLANNED_SUPPORT = {Support.DOUBLE: (0, 1), Support.LEFT: (0,), Support.RIGHT: (1,)}
 SWING_FLATTEN_S = 0.15  # after a toe-off the swing sole flattens over this time [s]
 
 
@@ -410,9 +411,8 @@ class WalkingController:
     def _advance_stance(self, ref: ReferenceSample, meas: Measurements) -> None:
         assert self.references is not None and self.estimator is not None
         load = np.asarray(meas.foot_force_n, dtype=float)[:, 2] / self.weight_n
-        planned = {Support.DOUBLE: (0, 1), Support.LEFT: (0,), Support.RIGHT: (1,)}[ref.support]
         events = GaitEvents(
-            planned_support=planned,
+            planned_support=_PLANNED_SUPPORT[ref.support],
             planned_phase_time_s=ref.phase_time_s,
             planned_phase_duration_s=ref.phase_duration_s,
             last_step=self.swing_step == len(self.references.footsteps) - 1,
@@ -555,9 +555,10 @@ _COP_FROM_MOMENT = np.array([-1.0, 1.0])  # (m_y, m_x) / f_z -> CoP (x, y) offse
 def _planned_cop(wrench: np.ndarray, supports: tuple[int, ...], est: Estimate) -> np.ndarray:
     """Centre of pressure (x, y) [m] of the sole wrenches the inverse dynamics planned."""
     force = wrench[:, 2]
-    if force.sum() <= 0.0:
+    total = force.sum()
+    if total <= 0.0:
         return est.cog_m[:2].copy()
     # Each sole's CoP: its centre + (-m_y, m_x) / f_z.
     offset = wrench[:, [4, 3]] * _COP_FROM_MOMENT / np.maximum(force, 1.0)[:, None]
     points = est.kin.sole_position_m[list(supports), :2] + offset
-    return force @ points / force.sum()
+    return force @ points / total
