@@ -28,6 +28,7 @@ from functools import cache
 import numpy as np
 from scipy.optimize import lsq_linear, nnls
 
+from controller import linalg
 from controller.jacobians import ConstrainedBasis
 from controller.kinematics import N_BASE, KinematicState
 from controller.messages import JOINT_NAMES, N_JOINTS
@@ -35,6 +36,7 @@ from controller.messages import JOINT_NAMES, N_JOINTS
 MIN_SHARE = 0.01
 SOLE_MOMENT_ARM_M = 0.05
 STIFF_JOINT_COST = 100.0
+_STIFF_SCALE = 1.0 / np.sqrt(STIFF_JOINT_COST)  # a stiff joint's a per unit of x' = sqrt(cost)·a
 FREE_JOINT_COST = 0.01  # correction cost of a joint whose torque is given (unpowered)
 TOE_FREE_ROWS = [1, 2]  # the CoP x rows of the sole margins
 INTERNAL_WRENCH_SCALE = 100.0  # [N per unit of z]: internal wrenches cost 1e-4 of a_I [rad/s²]
@@ -116,7 +118,7 @@ class JointVelocityLoop:
         give: the programme puts the whole body on one sole's outer edge, then on the other's,
         and the stop rocks from foot to foot instead of coming to rest.
         """
-        g, idx = self.gains, np.array(independent)
+        g, idx = self.gains, _indices(independent)
         ref = np.zeros(N_JOINTS)
         ref[idx] = velocity_ref
         if independent != self.previous_independent:
@@ -133,7 +135,7 @@ class JointVelocityLoop:
         self._last_gain_factor = factor
         pi_term = factor * (g.kv_per_s * error + g.ki_per_s2 * self.integral[idx])
         if slow_rows is not None:
-            along = np.linalg.pinv(slow_rows) @ (slow_rows @ pi_term)
+            along = linalg.pinv(slow_rows) @ (slow_rows @ pi_term)
             pi_term = pi_term - (1.0 - g.stop_cog_gain_factor) * along
         return self.feedforward[idx] + pi_term
 
@@ -148,12 +150,21 @@ class JointVelocityLoop:
         A 0.22 m / h_z 0.10 m fell at 7.0 s with the programme solved exactly.
         """
         tracking = correction / (self._last_gain_factor * self.gains.kv_per_s)
-        self._integrate(np.array(self.previous_independent), tracking)
+        self._integrate(_indices(self.previous_independent), tracking)
 
     def _integrate(self, idx: np.ndarray, rate: np.ndarray) -> None:
         """Add ``rate`` [rad/s] over one tick to the integrals of joints ``idx``, within bounds."""
         limit = self.gains.integral_limit_rad_s
-        self.integral[idx] = np.clip(self.integral[idx] + rate * self.dt_s, -limit, limit)
+        integral = self.integral[idx] + rate * self.dt_s
+        self.integral[idx] = np.minimum(np.maximum(integral, -limit), limit)
+
+
+@cache
+def _indices(joints: tuple[int, ...]) -> np.ndarray:
+    """`joints` as an index array (read-only)."""
+    indices = np.array(joints)
+    indices.setflags(write=False)
+    return indices
 
 
 @cache
@@ -177,10 +188,11 @@ def dependent_damping(
     pure torque control of the dependent joints (the patent's idealisation) would not.
     """
     tau = np.zeros(N_JOINTS)
-    dependent = list(basis.partition.dependent)
-    if dependent:
-        wanted = joint_velocity_ref[dependent]
-        tau[dependent] = gains.dependent_damping_nms * (wanted - v[N_BASE + np.array(dependent)])
+    part = basis.partition
+    if part.dependent:
+        wanted = joint_velocity_ref[part.dependent_joints]
+        measured = v[part.dependent_columns[N_BASE:]]
+        tau[part.dependent_joints] = gains.dependent_damping_nms * (wanted - measured)
     return tau
 
 
@@ -233,7 +245,7 @@ def inverse_dynamics(
     internal = _null_space(jc_base_t) * INTERNAL_WRENCH_SCALE
     margins_w, margins_c = _sole_margin_map(basis, kin, soles)
     # Work in x' = sqrt(cost)·a, where the metric is the identity.
-    scale = _per_joint(basis.partition.independent, stiff_joints, 1.0 / np.sqrt(STIFF_JOINT_COST))
+    scale = _per_joint(basis.partition.independent, stiff_joints, _STIFF_SCALE)
     joints, torque = given_torque
     if joints:  # their accelerations are what the given torque decides: cheap to correct
         independent = basis.partition.independent
@@ -273,7 +285,7 @@ def _null_space(matrix: np.ndarray) -> np.ndarray:
     rows, columns = matrix.shape
     if rows == columns:  # single stance: regular, no internal wrench (no SVD needed)
         return np.zeros((columns, 0))
-    _, s, vt = np.linalg.svd(matrix)
+    _, s, vt = linalg.svd(matrix, full_matrices=True)
     return vt[len(s) :].T
 
 
@@ -287,7 +299,7 @@ def _wrench_distribution(
     """
     supports = basis.partition.supports
     if len(supports) == 1:
-        return np.linalg.inv(jc_base_t)
+        return linalg.inv(jc_base_t)
     sizes = [m.shape[1] for m in basis.to_sole_wrench]
     inv_w = np.concatenate(
         [
@@ -296,7 +308,7 @@ def _wrench_distribution(
         ]
     )
     weighted = inv_w[:, None] * jc_base_t.T
-    return weighted @ np.linalg.inv(jc_base_t @ weighted)
+    return weighted @ linalg.inv(jc_base_t @ weighted)
 
 
 def _closest_feasible(target: np.ndarray, G: np.ndarray, r: np.ndarray) -> np.ndarray:
@@ -325,11 +337,12 @@ def _least_distance(G: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, bool]:
     point at a finite distance (u is then a certificate: Gᵀu = 0, hᵀu = 1).
     """
     n = G.shape[1]
-    if np.all(h <= 0.0):
+    if (h <= 0.0).all():
         return np.zeros(n), True
     # Solved for y / k, k the distance to the farthest violated row, so |y / k| >= 1 stays
     # near 1 where |ρ| carries its digits (|y| of 1e5 came out wrong unscaled).
-    k = float(np.max(h / np.maximum(np.linalg.norm(G, axis=1), 1e-300)))
+    row_norms = np.sqrt(np.add.reduce(G * G, axis=1))
+    k = float((h / np.maximum(row_norms, 1e-300)).max())
     h = h / k
     E = np.concatenate([G.T, h[None, :]], axis=0)
     f = np.zeros(n + 1)

@@ -56,6 +56,7 @@ reference slows the COG, which moves the ZMP forward (LIPM: p = c - c̈/ω²).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cache
 
@@ -96,6 +97,7 @@ TOE_OFF_MAX_SHARE = 0.5  # the rear foot rolls only once its planned load share 
 TOE_OFF_ANKLE_MARGIN_RAD = 0.05  # the rolling foot's ankle is held this far inside its limit
 TORQUE_LIMIT_MARGIN_NM = 0.01  # the command keeps this far inside each limit (rounding: 1e-12)
 ANKLE_Y = tuple(JOINT_NAMES.index("ankle_y_" + side) for side in SIDES)
+_PLANNED_SUPPORT = {Support.DOUBLE: (0, 1), Support.LEFT: (0,), Support.RIGHT: (1,)}
 SWING_FLATTEN_S = 0.15  # after a toe-off the swing sole flattens over this time [s]
 
 
@@ -300,13 +302,14 @@ class WalkingController:
         swing = self.stance.swing_foot
         swing_joints = self._leg_joints(swing) if swing >= 0 else ()
         stopping_on_both_feet = self.stop is not None and swing < 0
+        cog_rows = next(t.jacobian for t in tasks if t.name == "cog")  # J_com S, from _tasks
         accel = self.velocity_loop.acceleration(
             part.independent,
             velocity_ind,
             v_patient,
             v_ind,
             swing_joints,
-            est.kin.com_jacobian @ basis.S if stopping_on_both_feet else None,
+            cog_rows if stopping_on_both_feet else None,
         )
         share = np.asarray(ref.load_share_ref, dtype=float)
         given = (self.unpowered, np.asarray(meas.emg_torque_nm)[list(self.unpowered)])
@@ -341,7 +344,7 @@ class WalkingController:
                 "planned_cop_m": _planned_cop(wrench, supports, est),
                 "jacobian_condition_plain": solution.condition_plain,
                 "jacobian_condition_extended": solution.condition_extended,
-                "acceleration_correction_rad_s2": float(np.linalg.norm(accel_correction)),
+                "acceleration_correction_rad_s2": math.sqrt(accel_correction.dot(accel_correction)),
                 "admittance_rad_per_s_nm": admittance,
                 "patient_velocity_rad_s": _on_all_joints(v_patient, basis),
                 "patient_intent_torque_nm": intent,
@@ -412,9 +415,8 @@ class WalkingController:
     def _advance_stance(self, ref: ReferenceSample, meas: Measurements) -> None:
         assert self.references is not None and self.estimator is not None
         load = np.asarray(meas.foot_force_n, dtype=float)[:, 2] / self.weight_n
-        planned = {Support.DOUBLE: (0, 1), Support.LEFT: (0,), Support.RIGHT: (1,)}[ref.support]
         events = GaitEvents(
-            planned_support=planned,
+            planned_support=_PLANNED_SUPPORT[ref.support],
             planned_phase_time_s=ref.phase_time_s,
             planned_phase_duration_s=ref.phase_duration_s,
             last_step=self.swing_step == len(self.references.footsteps) - 1,
@@ -545,18 +547,22 @@ def _on_all_joints(velocity_ind: np.ndarray, basis: ConstrainedBasis) -> np.ndar
     """(12,) joint rates [rad/s] of independent rates (n_ind,): θ̇_dep = J_θdep θ̇_ind."""
     out = np.zeros(N_JOINTS)
     part = basis.partition
-    out[list(part.independent)] = velocity_ind
+    out[part.independent_joints] = velocity_ind
     if part.dependent:
-        out[list(part.dependent)] = basis.joint_dependency @ velocity_ind
+        out[part.dependent_joints] = basis.joint_dependency @ velocity_ind
     return out
+
+
+_COP_FROM_MOMENT = np.array([-1.0, 1.0])  # (m_y, m_x) / f_z -> CoP (x, y) offset
 
 
 def _planned_cop(wrench: np.ndarray, supports: tuple[int, ...], est: Estimate) -> np.ndarray:
     """Centre of pressure (x, y) [m] of the sole wrenches the inverse dynamics planned."""
     force = wrench[:, 2]
-    if force.sum() <= 0.0:
+    total = force.sum()
+    if total <= 0.0:
         return est.cog_m[:2].copy()
     # Each sole's CoP: its centre + (-m_y, m_x) / f_z.
-    offset = wrench[:, [4, 3]] * [-1.0, 1.0] / np.maximum(force, 1.0)[:, None]
+    offset = wrench[:, [4, 3]] * _COP_FROM_MOMENT / np.maximum(force, 1.0)[:, None]
     points = est.kin.sole_position_m[list(supports), :2] + offset
-    return force @ points / force.sum()
+    return force @ points / total
