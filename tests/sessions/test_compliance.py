@@ -165,16 +165,17 @@ def test_emg_torque_tracks_the_true_patient_torque_in_the_walk(hemiparetic_walks
 
 @pytest.mark.xfail(
     strict=True,
-    reason="measured (2 strides, slow gait, 2026-12-21): with knee_l unpowered the healthy "
-    "patient falls at 4.63 s: the patient still holds its standing posture through the first "
-    "lift-off (the toe carries 50-120 N for 0.2 s; -37 to -73 N·m of knee extension), then the "
-    "hip, tracking the foot, pulls back, the knee slams straight at -6.5 rad/s and the foot lands "
-    "0.4 s early. A hip that aims the leg from a knee half-way between the textbook and the "
-    "measured one (with a 20 % body-weight felt-load threshold for the patient) walks one stride "
-    "and falls at 5.4-6.2 s: the second swing overshoots its footprint by 11 cm (0.93 against "
-    "0.817 m) and the COG drifts 12 cm sideways. A swing planned once at lift-off from a passive "
-    "double pendulum lands with the knee at 0.55 rad, 12 cm short (4.92 s); replanned every "
-    "20 ms it runs away",
+    reason="measured (2 strides, slow gait, 2026-12-21): with knee_l unpowered the healthy patient "
+    "falls at 3.71 s (3.90 s with the contact wrench cone alone, 4.63 s before it and the "
+    "torque bounds; what follows was measured then): the patient still holds its standing "
+    "posture through the first lift-off (the toe carries 50-120 N for 0.2 s; -37 to -73 N·m of"
+    " knee extension), then the hip, tracking the foot, pulls back, the knee slams straight at"
+    " -6.5 rad/s and the foot lands 0.4 s early. A hip that aims the leg from a knee half-way "
+    "between the textbook and the measured one (with a 20 % body-weight felt-load threshold "
+    "for the patient) walks one stride and falls at 5.4-6.2 s: the second swing overshoots its"
+    " footprint by 11 cm (0.93 against 0.817 m) and the COG drifts 12 cm sideways. A swing "
+    "planned once at lift-off from a passive double pendulum lands with the knee at 0.55 rad, "
+    "12 cm short (4.92 s); replanned every 20 ms it runs away",
 )
 def test_an_unpowered_knee_driven_by_a_healthy_patient_still_walks(tmp_path) -> None:
     config = TrialConfig(

@@ -22,7 +22,7 @@ BODY_WEIGHT_N = (DEFAULTS.patient_mass_kg + DEFAULTS.exo_mass_kg) * 9.81  # pati
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 4 open: the patent's gait (step 0.5 m) falls at 4.93 s, in its second step "
+    reason="issue 4 open: the patent's gait (step 0.5 m) falls at 3.98 s, in its second step "
     "(README: long steps need the rear heel up before the double stance ends)",
 )
 def test_the_patents_experiment_walks_ten_strides_start_to_stop(tmp_path: Path) -> None:
@@ -43,10 +43,10 @@ def test_the_patents_experiment_walks_ten_strides_start_to_stop(tmp_path: Path) 
 # with what was measured (fall time, strides completed of 2).
 FALLS = {
     (0.7, 0.55, 0.22, 0.04): "falls at 3.7 s (0 strides)",
-    (0.7, 0.55, 0.22, 0.10): "falls at 3.5 s (0 strides)",
-    (0.7, 0.55, 0.40, 0.04): "falls at 3.7 s (0 strides)",
-    (0.7, 0.55, 0.40, 0.10): "falls at 3.5 s (0 strides)",
-    (1.4, 0.55, 0.22, 0.04): "falls at 4.3 s (0 strides)",
+    (0.7, 0.55, 0.22, 0.10): "falls at 4.1 s (0 strides)",
+    (0.7, 0.55, 0.40, 0.04): "falls at 3.6 s (0 strides)",
+    (0.7, 0.55, 0.40, 0.10): "falls at 3.6 s (0 strides)",
+    (1.4, 0.55, 0.22, 0.04): "falls at 4.5 s (0 strides)",
     (1.4, 0.55, 0.22, 0.10): "falls at 4.6 s (0 strides)",
     (1.4, 0.55, 0.40, 0.04): "falls at 4.3 s (0 strides)",
     (1.4, 0.55, 0.40, 0.10): "falls at 4.4 s (0 strides)",

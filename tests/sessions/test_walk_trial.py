@@ -139,14 +139,6 @@ def test_the_rear_foot_rolls_onto_its_toe_before_it_lifts_off(
         assert stance_load.max() < 1.45 * weight_n
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 4 open: 40-150 ms after each lift-off the COG's vertical velocity reverses "
-    "(the rear leg at full reach held it down in double stance): the stance foot carries up to "
-    "1.4 body weights and ankle_y / hip_x exceed their limits for 189 ticks of this 2-stride walk "
-    "(up to 1.47x; 220 ticks, up to 1.61x and 1.7 body weights before toe-off); the limits "
-    "inside the CoP QP made the walk fall",
-)
 def test_a_slow_walk_stays_within_the_actuator_torque_limits(
     slow_walk: tuple[TrialResult, Recording],
 ) -> None:
