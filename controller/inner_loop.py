@@ -264,16 +264,19 @@ def inverse_dynamics(
     T = np.concatenate(
         [(m_joints @ basis.S - jc_joints.T @ wrench_a) * scale, -jc_joints.T @ internal], axis=1
     )
+    torque_rows = 0
     if torque_bounds_nm is not None:  # lower <= τ <= upper on the joints the motors drive
         driven = np.setdiff1d(np.arange(N_JOINTS), joints)
         lower, upper = (bound[driven] for bound in torque_bounds_nm)
         G = np.concatenate([G, -T[driven], T[driven]])
         r = np.concatenate([r, tau_0[driven] - upper, lower - tau_0[driven]])
+        torque_rows = 2 * len(driven)
     if joints:
         given = list(joints)
-        solution = _closest_feasible_on(target, G, r, T[given], np.asarray(torque) - tau_0[given])
+        e = np.asarray(torque) - tau_0[given]
+        solution = _closest_feasible_on(target, G, r, T[given], e, torque_rows)
     else:
-        solution = _closest_feasible(target, G, r)
+        solution = _closest_feasible(target, G, r, torque_rows)
     accel = solution[:n] * scale
     wrench = wrench_0 + wrench_a @ accel + internal @ solution[n:]
     tau = tau_0 + T @ solution
@@ -311,7 +314,9 @@ def _wrench_distribution(
     return weighted @ linalg.inv(jc_base_t @ weighted)
 
 
-def _closest_feasible(target: np.ndarray, G: np.ndarray, r: np.ndarray) -> np.ndarray:
+def _closest_feasible(
+    target: np.ndarray, G: np.ndarray, r: np.ndarray, dropped_if_infeasible: int = 0
+) -> np.ndarray:
     """argmin |x - target|² subject to G x >= r, exactly: Lawson and Hanson's least-distance
     programming (Solving Least Squares Problems, 1974, ch. 23) by non-negative least squares.
 
@@ -319,10 +324,14 @@ def _closest_feasible(target: np.ndarray, G: np.ndarray, r: np.ndarray) -> np.nd
     of the patent's gait; a sole load planned at -3.9 kN). If no point meets every row, the
     elastic point is returned: argmin |x - target|² + `ELASTIC_WEIGHT`·|s|² subject to
     G x + s >= r, i.e. nearly the least-squares violation |s| (in the rows' units, N and N·m),
-    and of those the closest to the target.
+    and of those the closest to the target. The last ``dropped_if_infeasible`` rows (the torque
+    limits) give way first: if no point meets every row, the programme is solved without them.
     """
     h = r - G @ target
     y, feasible = _least_distance(G, h)
+    if not feasible and dropped_if_infeasible:
+        keep = len(r) - dropped_if_infeasible
+        return _closest_feasible(target, G[:keep], r[:keep])
     if not feasible:
         elastic = np.concatenate([G, np.eye(len(r)) / np.sqrt(ELASTIC_WEIGHT)], axis=1)
         y = _least_distance(elastic, h)[0][: G.shape[1]]  # always feasible
@@ -365,14 +374,19 @@ def _nonnegative_least_squares(E: np.ndarray, f: np.ndarray) -> np.ndarray:
 
 
 def _closest_feasible_on(
-    target: np.ndarray, G: np.ndarray, r: np.ndarray, E: np.ndarray, e: np.ndarray
+    target: np.ndarray,
+    G: np.ndarray,
+    r: np.ndarray,
+    E: np.ndarray,
+    e: np.ndarray,
+    dropped_if_infeasible: int = 0,
 ) -> np.ndarray:
     """argmin |x - target|² subject to G x >= r and E x = e (E of full row rank): on the
     affine set x = x_p + N y (x_p the least-norm solution, N an orthonormal null-space basis),
     the same programme in y."""
     x_p = np.linalg.lstsq(E, e, rcond=None)[0]
     null = _null_space(E)
-    y = _closest_feasible(null.T @ (target - x_p), G @ null, r - G @ x_p)
+    y = _closest_feasible(null.T @ (target - x_p), G @ null, r - G @ x_p, dropped_if_infeasible)
     return x_p + null @ y
 
 

@@ -16,7 +16,8 @@ from tests.controller.test_given_torque import _single_stance_dynamics
 SUPPORT = 0  # single stance on the left foot
 
 
-def test_a_bounded_joint_stays_in_its_bounds_and_the_others_take_the_correction() -> None:
+def _standing_on_the_left_foot():
+    """A balanced single-stance pose, its nominal kinematics and basis, and a demand (12,)."""
     body = build_body()
     q = body.neutral_standing()
     q[7 + JOINT_NAMES.index("hip_y_r")] = -0.3  # the right thigh forward, its knee flexed
@@ -27,6 +28,11 @@ def test_a_bounded_joint_stays_in_its_bounds_and_the_others_take_the_correction(
     basis = constrained_basis(kin, partition((SUPPORT,)))
     limits = SoleLimits(body.foot.length_m / 2, body.foot.width_m / 2)
     accel_ind = np.random.default_rng(5).normal(0.0, 0.3, 12)  # [rad/s²]
+    return body, q, kin, basis, limits, accel_ind
+
+
+def test_a_bounded_joint_stays_in_its_bounds_and_the_others_take_the_correction() -> None:
+    body, q, kin, basis, limits, accel_ind = _standing_on_the_left_foot()
     share = np.array([1.0, 0.0])
     free_tau, _, free_correction = inverse_dynamics(kin, basis, accel_ind, share, limits)
     assert np.linalg.norm(free_correction) < 1e-9  # feasible as demanded without bounds
@@ -44,3 +50,22 @@ def test_a_bounded_joint_stays_in_its_bounds_and_the_others_take_the_correction(
     a = _single_stance_dynamics(body, q, tau)
     planned = basis.S @ (accel_ind + delta) + basis.drift
     np.testing.assert_allclose(a[N_BASE:], planned[N_BASE:], atol=1e-6 * np.abs(planned).max())
+
+
+def test_bounds_that_cannot_all_be_met_give_way_to_the_contact() -> None:
+    """When no motion meets every torque bound together with the sole's wrench cone (here a
+    knee asked for at least 10 N·m more than its upper bound), the programme drops the torque
+    rows rather than plan a sole wrench outside its cone; the supervisor then clips the command."""
+    _, _, kin, basis, limits, accel_ind = _standing_on_the_left_foot()
+    share = np.array([1.0, 0.0])
+    free_tau, free_wrench, _ = inverse_dynamics(kin, basis, accel_ind, share, limits)
+    knee = JOINT_NAMES.index("knee_l")
+    upper = np.full(12, 1000.0)
+    lower = -upper
+    upper[knee], lower[knee] = 0.0, 10.0
+    tau, wrench, delta = inverse_dynamics(
+        kin, basis, accel_ind, share, limits, torque_bounds_nm=(lower, upper)
+    )
+    np.testing.assert_allclose(tau, free_tau, atol=1e-9)
+    np.testing.assert_allclose(wrench, free_wrench, atol=1e-9)
+    assert np.linalg.norm(delta) < 1e-9
