@@ -205,7 +205,6 @@ class SoleLimits:
     usable_fraction: float = 0.8
     min_normal_force_n: float = 5.0
     friction: float = 0.5  # friction coefficient the controller relies on (below the real one)
-    torsion_radius_m: float = 0.04  # a toe line's yaw moment per unit of tangential friction [m]
 
 
 def inverse_dynamics(
@@ -429,7 +428,8 @@ def _sole_margin_rows(soles: SoleLimits, toe: bool = False) -> np.ndarray:
     ±m_z <= μ (X + Y) f_z - s (Y f_x ± μ m_x) - t (X f_y ± μ m_y). The bound shrinks as the CoP
     nears an edge and is zero at a corner, where the sole can only pivot (the constant
     |m_z| <= 0.02·f_z it replaces let the stance foot of a fast, wide swing spin on its corner).
-    A toe line (7 rows: no CoP x rows) keeps |m_z| <= μ ρ f_z.
+    A toe line drops the CoP x rows and bounds the yaw moment about its middle, m_z - X f_y,
+    by the cone of its two corners (X, ±Y): 4 rows |f_x ∓ (m_z - X f_y)/Y| <= μ (f_z ± m_x/Y).
     """
     lx = soles.usable_fraction * soles.half_length_m
     ly = soles.usable_fraction * soles.half_width_m

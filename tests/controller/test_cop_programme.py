@@ -3,7 +3,8 @@
 The data are one tick of the patent's gait (step 0.5 m, seed 0, t = 2.875 s, the double stance
 just after the first touchdown, both soles flat): the demanded independent accelerations and
 internal wrenches x₀ (6 + 6, scaled as in `inverse_dynamics`) and the sole margins G x >= r
-(22 rows: load, CoP, friction and torsion of both soles), recorded from `inverse_dynamics`.
+(22 rows: load, CoP, friction and torsion of both soles), recorded from `inverse_dynamics`
+when the yaw moment still had a constant bound (the wrench cone's rows came later).
 The programme is feasible: Lawson and Hanson's least-distance programming (non-negative least
 squares), which `_closest_feasible` is, finds a point meeting every row (margin >= -2e-13) at
 |x - x₀| = 43.6; the primal active set it replaced returned one at 14.9 that missed a row by

@@ -16,11 +16,6 @@ SUPPORT = 0  # single stance on the left foot
 KNEE = JOINT_NAMES.index("knee_r")  # the swinging leg's knee, unpowered
 
 
-@pytest.fixture(scope="module")
-def body():
-    return build_body()
-
-
 def _single_stance_dynamics(body, q, tau_joints):
     """Pinocchio's constrained dynamics at rest with the left sole fixed (6-D)."""
     model = body.model
@@ -41,18 +36,23 @@ def _single_stance_dynamics(body, q, tau_joints):
     return pin.constraintDynamics(model, data, q, np.zeros(18), tau, contacts, datas, settings)
 
 
-def test_a_given_joint_torque_is_held_and_its_joint_takes_the_motion_that_torque_makes(body):
-    nominal = NominalModel(body.model)
+def _standing_on_the_left_foot():
+    """A balanced single-stance pose, its nominal kinematics and basis, and a demand (12,)."""
+    body = build_body()
     q = body.neutral_standing()
     q[7 + JOINT_NAMES.index("hip_y_r")] = -0.3  # the right thigh forward, its knee flexed
-    q[7 + KNEE] = 0.6
+    q[7 + JOINT_NAMES.index("knee_r")] = 0.6
     for name, angle in (("hip_x_l", -0.2), ("ankle_x_l", 0.2), ("hip_x_r", -0.2)):
         q[7 + JOINT_NAMES.index(name)] = angle  # the left sole under the COG: balanced
-    kin = nominal.update(q, np.zeros(18))
+    kin = NominalModel(body.model).update(q, np.zeros(18))
     basis = constrained_basis(kin, partition((SUPPORT,)))
     limits = SoleLimits(body.foot.length_m / 2, body.foot.width_m / 2)
-    rng = np.random.default_rng(5)
-    accel_ind = rng.normal(0.0, 0.3, 12)  # [rad/s²]
+    accel_ind = np.random.default_rng(5).normal(0.0, 0.3, 12)  # [rad/s²]
+    return body, q, kin, basis, limits, accel_ind
+
+
+def test_a_given_joint_torque_is_held_and_its_joint_takes_the_motion_that_torque_makes():
+    body, q, kin, basis, limits, accel_ind = _standing_on_the_left_foot()
     share = np.array([1.0, 0.0])
     free_tau, _, free_correction = inverse_dynamics(kin, basis, accel_ind, share, limits)
     assert np.linalg.norm(free_correction) < 1e-9  # feasible as demanded with every joint powered

@@ -6,29 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controller.inner_loop import SoleLimits, inverse_dynamics
-from controller.jacobians import constrained_basis, partition
-from controller.kinematics import N_BASE, NominalModel
+from controller.inner_loop import inverse_dynamics
+from controller.kinematics import N_BASE
 from controller.messages import JOINT_NAMES
-from sim.body import build_body
-from tests.controller.test_given_torque import _single_stance_dynamics
-
-SUPPORT = 0  # single stance on the left foot
-
-
-def _standing_on_the_left_foot():
-    """A balanced single-stance pose, its nominal kinematics and basis, and a demand (12,)."""
-    body = build_body()
-    q = body.neutral_standing()
-    q[7 + JOINT_NAMES.index("hip_y_r")] = -0.3  # the right thigh forward, its knee flexed
-    q[7 + JOINT_NAMES.index("knee_r")] = 0.6
-    for name, angle in (("hip_x_l", -0.2), ("ankle_x_l", 0.2), ("hip_x_r", -0.2)):
-        q[7 + JOINT_NAMES.index(name)] = angle  # the left sole under the COG: balanced
-    kin = NominalModel(body.model).update(q, np.zeros(18))
-    basis = constrained_basis(kin, partition((SUPPORT,)))
-    limits = SoleLimits(body.foot.length_m / 2, body.foot.width_m / 2)
-    accel_ind = np.random.default_rng(5).normal(0.0, 0.3, 12)  # [rad/s²]
-    return body, q, kin, basis, limits, accel_ind
+from tests.controller.test_given_torque import _single_stance_dynamics, _standing_on_the_left_foot
 
 
 def test_a_bounded_joint_stays_in_its_bounds_and_the_others_take_the_correction() -> None:
