@@ -168,6 +168,12 @@ def _indices(joints: tuple[int, ...]) -> np.ndarray:
 
 
 @cache
+def _driven(given: tuple[int, ...]) -> np.ndarray:
+    """The joints the motors drive: all but ``given`` (read-only index array)."""
+    return _indices(tuple(j for j in range(N_JOINTS) if j not in given))
+
+
+@cache
 def _per_joint(joints: tuple[int, ...], subset: tuple[int, ...], value: float) -> np.ndarray:
     """(len(joints),) `value` for the joints in `subset`, 1 for the others (read-only)."""
     factor = np.array([value if j in subset else 1.0 for j in joints])
@@ -265,7 +271,7 @@ def inverse_dynamics(
     )
     torque_rows = 0
     if torque_bounds_nm is not None:  # lower <= τ <= upper on the joints the motors drive
-        driven = np.setdiff1d(np.arange(N_JOINTS), joints)
+        driven = _driven(joints)
         lower, upper = (bound[driven] for bound in torque_bounds_nm)
         G = np.concatenate([G, -T[driven], T[driven]])
         r = np.concatenate([r, tau_0[driven] - upper, lower - tau_0[driven]])

@@ -244,8 +244,7 @@ class WalkingController:
 
     def planned_duration_s(self, q0: np.ndarray) -> float:
         """Duration [s] of the planned walk from the standing configuration q0 [nq]."""
-        soles = np.array([p.translation for p in self.nominal.sole_placements(q0)])
-        return self._plan(q0[7:], soles)[0].duration_s
+        return self._plan(q0[7:], self.nominal.sole_positions_m(q0))[0].duration_s
 
     def progress_labels(self) -> tuple[str | None, str | None]:
         """(stride, phase) for progress displays."""
