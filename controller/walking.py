@@ -22,10 +22,11 @@ Per tick, in a fixed order:
 
 Tasks: single stance: COG x y z, trunk roll pitch yaw, swing-sole position and orientation
 (kept flat and pointing forward) + 2 knee rows for 12 independent joints; double stance: COG x
-y z and trunk attitude + 2 knee rows for 6 independent joints. The COG height row has a lighter
-weight ([0086]). The walk starts from the measured standing posture: the difference between the
-measured COG and the plan's first COG (height and horizontal) is blended away over
-`COG_START_BLEND_S`, so an upright, straight-kneed stance is a valid start.
+y z and trunk attitude + 2 knee rows for 6 independent joints. The COG is held at the height the
+legs reach in double stance (`walking_height`), with the height row at full weight (the patent's
+light weight, [0086], is a gain here). The walk starts from the measured standing posture: the
+difference between the measured COG and the plan's first COG (height and horizontal) is blended
+away over `COG_START_BLEND_S`, so an upright, straight-kneed stance is a valid start.
 
 Toe-off: a flat rear foot stops the body's advance once its ankle reaches the dorsiflexion
 limit (the plant's end stop then acts with a torque the inverse dynamics does not know). So in
@@ -90,7 +91,6 @@ COG_START_BLEND_S = 1.0
 PHASE_BLEND_S = 0.04
 STANCE_CODES = {state: i for i, state in enumerate(Stance)}
 PRESS_DOWN_SPEED_MPS = 0.1
-PULL_ERECT_BELOW_M = 0.01
 KNEE_ROWS_FULL_RAD = 0.15
 KNEE_ROWS_OFF_RAD = 0.35
 TOE_OFF_MAX_SHARE = 0.5  # the rear foot rolls only once its planned load share is below this
@@ -112,7 +112,7 @@ class OuterLoopGains:
     swing_orientation: float = 20.0
     zmp: float = 0.0
     knee_deterrent: float = 2.0
-    cog_z_weight: float = 0.3
+    cog_z_weight: float = 1.0
     damping: float = 0.05
     knee_margin_rad: float = 0.035  # the deterrent keeps the straightest knee this far from 0
 
@@ -137,17 +137,18 @@ def knee_row_activation(knee_flexion_rad: np.ndarray) -> np.ndarray:
     return 1.0 - smoothstep(s)[0]
 
 
-def walking_heights(standing_m: float, leg_m: float, step_m: float) -> tuple[float, float]:
-    """(pendulum height z_c, COG height reference c_z) [m] above the ground for a gait.
+def walking_height(standing_m: float, leg_m: float, step_m: float) -> float:
+    """The COG height [m] above the ground of a gait: the cart-table height z_c and c_z at once.
 
-    c_z is set just below the standing height, higher than the walk can reach in double stance
-    (the legs are then a step apart), and its row is lightly weighted ([0086]): the body is
-    "pulled" erect and the legs straighten in mid stance, where the extended Jacobian keeps the
-    inverse kinematics regular. The cart-table model of the preview uses the mean height of the
-    walk, half-way between standing and the double-stance height.
+    In double stance the legs (``leg_m`` from hip to sole) are half a step from the hips on
+    either side, so the hips are lower by leg - sqrt(leg² - (step/2)²) than in standing. The
+    walk holds the COG there throughout, with a full-weight height row, so the body moves at the
+    constant height the preview's cart-table model assumes. Before (c_z just below standing,
+    reached only in single stance, with a light height row [0086]), each step was a vault the
+    plan did not contain: the COG sank 3 cm in double stance and climbed back in single stance,
+    paying for the climb with its forward speed, and every step of 0.4 m or more fell.
     """
-    drop_in_double_stance = leg_m - np.sqrt(leg_m**2 - (step_m / 2) ** 2)
-    return standing_m - 0.5 * drop_in_double_stance - 0.01, standing_m - PULL_ERECT_BELOW_M
+    return standing_m - (leg_m - np.sqrt(leg_m**2 - (step_m / 2) ** 2))
 
 
 class WalkingController:
@@ -236,10 +237,10 @@ class WalkingController:
         com0 = pin.centerOfMass(self.nominal.model, self.nominal.data, q0)
         standing = float(com0[2] - soles[0].translation[2])
         leg = float(self.nominal.data.oMi[1].translation[2] - soles[0].translation[2])
-        z_c, c_z = walking_heights(standing, leg, self.gait.step_length_m)
+        z_c = walking_height(standing, leg, self.gait.step_length_m)
         gait = self.gait
         if gait.cog_height_m is None:
-            gait = gait.model_copy(update={"cog_height_m": c_z})
+            gait = gait.model_copy(update={"cog_height_m": z_c})
         return ReferenceGenerator(gait, self.dt_s, soles_world_m, z_c), z_c
 
     def planned_duration_s(self, q0: np.ndarray) -> float:
