@@ -79,6 +79,7 @@ from controller.inner_loop import (
 from controller.jacobians import ConstrainedBasis, attitude_jacobian, constrained_basis, partition
 from controller.kinematics import KNEE_COLUMNS, N_BASE, NominalModel
 from controller.knee_deterrent import KneeMaximaDeterrent
+from controller.lateral_shift import LateralShift
 from controller.messages import JOINT_NAMES, N_JOINTS, SIDES, Command, Measurements
 from controller.references import ReferenceGenerator, ReferenceSample, Support
 from controller.safe_stop import StopPlan
@@ -97,6 +98,7 @@ TOE_OFF_MAX_SHARE = 0.5  # the rear foot rolls only once its planned load share 
 TOE_OFF_ANKLE_MARGIN_RAD = 0.05  # the rolling foot's ankle is held this far inside its limit
 TORQUE_LIMIT_MARGIN_NM = 0.01  # the command keeps this far inside each limit (rounding: 1e-12)
 ANKLE_Y = tuple(JOINT_NAMES.index("ankle_y_" + side) for side in SIDES)
+_STEPPING = (Stance.DOUBLE, Stance.SINGLE_LEFT, Stance.SINGLE_RIGHT)  # a next foot to place
 _PLANNED_SUPPORT = {Support.DOUBLE: (0, 1), Support.LEFT: (0,), Support.RIGHT: (1,)}
 SWING_FLATTEN_S = 0.15  # after a toe-off the swing sole flattens over this time [s]
 
@@ -185,6 +187,7 @@ class WalkingController:
         self.stance = Stance.STARTING
         self.references: ReferenceGenerator | None = None
         self.estimator: Estimator | None = None
+        self.lateral: LateralShift | None = None
         self.receiving_foot = 0
         self.joint_velocity_ref = np.zeros(N_JOINTS)  # last full θ̇_ref, dependent joints too
         self.blend_from = np.zeros(N_JOINTS)
@@ -225,7 +228,8 @@ class WalkingController:
             soles = np.asarray(meas.foot_position_m, dtype=float)
             self.stop = StopPlan(self.last_reference, soles, self.stance, meas.t_s)
         if self.stop is None:
-            self.last_reference = self.references.step()
+            assert self.lateral is not None
+            self.last_reference = self.lateral.shifted(self.references.step())
             return self.last_reference
         soles, com = np.asarray(meas.foot_position_m), np.asarray(meas.com_position_m)
         return self.stop.sample(meas.t_s, self.stance, soles, com)
@@ -260,6 +264,7 @@ class WalkingController:
         soles_world = np.asarray(meas.foot_position_m, dtype=float)
         self.references, z_c = self._plan(np.asarray(meas.joint_angle_rad), soles_world)
         self.estimator = Estimator(self.nominal, self.dt_s, z_c)
+        self.lateral = LateralShift(self.dt_s, math.sqrt(GRAVITY_MPS2 / z_c))
         est = self.estimator.reset(meas)
         self.receiving_foot = 1 - self.references.footsteps[0].foot
         self.t0_s = meas.t_s
@@ -276,6 +281,8 @@ class WalkingController:
         toe_x = self.soles.half_length_m
         toe_foot = 1 - self.receiving_foot if self.toe_off else -1
         est = self.estimator.update(meas, supports, toe_foot, toe_x)
+        if self.stop is None and self.lateral is not None and self.stance in _STEPPING:
+            self.lateral.update(ref, est.cog_m, est.cog_velocity_mps)
         part = partition(supports, self.receiving_foot, self.toe_off)
         basis = constrained_basis(est.kin, part, toe_x)
         tasks, cog_ref = self._tasks(ref, est, basis, meas.t_s - self.t0_s)
