@@ -5,15 +5,19 @@ outer edge for most of the patent's gait (the swinging 27 kg leg pulls the multi
 outwards of the cart-table one), so the stance foot cannot pull back a COG that has drifted
 sideways; a drift of 2-4 cm, from sensor noise or a model the plant does not match, grew from
 step to step until a lift-off left the COG outside the next foot (the patent's gait fell after
-6 strides at seed 1, and in 6 of 7 of the first mismatch samples of the campaign).
+6 strides at seed 1).
 
 People correct that with where they put the next foot. Here the whole remaining plan — COG and
 ZMP references and the swing foot's target — is shifted sideways by an offset that follows the
 lateral divergent component of motion (capture point, ξ = c + ċ/ω) of the body against the
-shifted plan with time constant `TIME_CONSTANT_S`, bounded by `LIMIT_M`. The next foot then
-lands under the body instead of where the body should have been; what the feedback corrects
-faster than the time constant is left to it. The plan is unchanged in x: a straight walk does
-not mind where it is sideways.
+shifted plan, bounded by `LIMIT_M`: a first-order lag of time constant `TIME_CONSTANT_S` + 1/ω
+(2.3 s on the patent's gait: the shifted plan's capture point moves with the offset's rate).
+The next foot then lands under the body instead of where the body should have been; what the
+feedback corrects faster than that is left to it. The plan is unchanged in x: a straight walk
+does not mind where it is sideways. The walking controller updates the offset only while a
+next foot is to be placed: in the final stop, a moving COG reference rocked the body from foot
+to foot until it fell (seed 0, at 23.9 s of 24). With 0.5 s instead of 2 s the offset chased
+an outward drift off the stance foot.
 """
 
 from __future__ import annotations

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from itertools import product
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -20,15 +21,17 @@ DEFAULTS = TrialConfig()
 BODY_WEIGHT_N = (DEFAULTS.patient_mass_kg + DEFAULTS.exo_mass_kg) * 9.81  # patient + exoskeleton
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 4 open: the patent's gait (step 0.5 m) falls at 3.98 s, in its second step "
-    "(README: long steps need the rear heel up before the double stance ends)",
-)
-def test_the_patents_experiment_walks_ten_strides_start_to_stop(tmp_path: Path) -> None:
-    """T_step 0.9 s, td 0.09 s, A 0.34 m, step 0.5 m, λ 0.2, 10 strides (the defaults)."""
-    gait = GaitParameters()
-    m = run_trial(TrialConfig(scenario="walk", gait=gait), tmp_path).metrics
+@pytest.fixture(scope="module")
+def patents_experiment(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """T_step 0.9 s, td 0.09 s, A 0.34 m, step 0.5 m, λ 0.2, 10 strides (the defaults): metrics."""
+    out = tmp_path_factory.mktemp("patents-experiment")
+    return run_trial(TrialConfig(scenario="walk", gait=GaitParameters()), out).metrics
+
+
+def test_the_patents_experiment_walks_ten_strides_start_to_stop(
+    patents_experiment: dict[str, Any],
+) -> None:
+    m, gait = patents_experiment, GaitParameters()
     assert not m["fell"], f"fell at {m['fall_time_s']} s: {m['fall_reason']}"
     assert m["strides_completed"] == 10
     assert m["mean_speed_mps"] == pytest.approx(gait.step_length_m / gait.t_step_s, rel=0.05)
@@ -36,16 +39,36 @@ def test_the_patents_experiment_walks_ten_strides_start_to_stop(tmp_path: Path) 
     assert m["knee_max_angle_deg"] <= 1.0
     assert m["foot_slip_max_m"] <= 0.01
     assert m["torque_limit_violations"] == 0
-    assert m["load_transfer_rms_error_n"] <= 0.15 * BODY_WEIGHT_N
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 4 open: the measured load share of the patent's experiment is 385 N RMS from "
+    "α(t) (seed 0; the slow walks 310-322 N): each 0.18 s double stance rocks the total load "
+    "between 0.3 and 2.4 body weights (README)",
+)
+def test_the_patents_experiment_transfers_the_load_along_alpha(
+    patents_experiment: dict[str, Any],
+) -> None:
+    assert patents_experiment["load_transfer_rms_error_n"] <= 0.15 * BODY_WEIGHT_N
+
+
+def test_the_patents_gait_walks_with_a_patient_heavier_than_the_model(tmp_path: Path) -> None:
+    """The plant's human segments 10 % heavier than the controller's model, 3 strides."""
+    config = TrialConfig(scenario="walk", gait=GaitParameters(strides=3), plant_mass_scale=1.1)
+    m = run_trial(config, tmp_path).metrics
+    assert not m["fell"], f"fell at {m['fall_time_s']} s: {m['fall_reason']}"
+    assert m["strides_completed"] == 3
+    assert m["cog_tracking_rms_m"] <= 0.02
 
 
 # The corners of T_step 0.7-1.4 s, step 0.2-0.55 m, A 0.22-0.40 m, h_z 0.04-0.10 m that fall,
 # with what was measured (fall time, strides completed of 2).
 FALLS = {
-    (0.7, 0.55, 0.22, 0.04): "falls at 3.7 s (0 strides)",
-    (0.7, 0.55, 0.22, 0.10): "falls at 4.1 s (0 strides)",
-    (0.7, 0.55, 0.40, 0.04): "falls at 3.6 s (0 strides)",
-    (0.7, 0.55, 0.40, 0.10): "falls at 3.6 s (0 strides)",
+    (0.7, 0.55, 0.22, 0.04): "falls at 4.8 s (0 strides)",
+    (0.7, 0.55, 0.22, 0.10): "falls at 4.2 s (0 strides)",
+    (0.7, 0.55, 0.40, 0.04): "falls at 4.6 s (1 stride)",
+    (0.7, 0.55, 0.40, 0.10): "falls at 4.8 s (0 strides)",
     (1.4, 0.55, 0.22, 0.04): "falls at 4.5 s (0 strides)",
     (1.4, 0.55, 0.22, 0.10): "falls at 4.6 s (0 strides)",
     (1.4, 0.55, 0.40, 0.04): "falls at 4.3 s (0 strides)",
