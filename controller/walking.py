@@ -2,7 +2,8 @@
 
 Per tick, in a fixed order:
 
-1. reference generation (blocks 18/31): `ReferenceGenerator.step()`;
+1. reference generation (blocks 18/31): `ReferenceGenerator.step()`, shifted sideways after the
+   body's slow lateral drift (`controller.lateral_shift`);
 2. stance state machine ([0081]) on planned timing and measured touchdown / lift-off;
 3. estimator (block 32) from `Measurements` and the nominal model only;
 4. the Jacobians of the Cartesian tasks with respect to the phase's independent joints
@@ -142,8 +143,9 @@ def knee_row_activation(knee_flexion_rad: np.ndarray) -> np.ndarray:
 def walking_height(standing_m: float, leg_m: float, step_m: float) -> float:
     """The COG height [m] above the ground of a gait: the cart-table height z_c and c_z at once.
 
-    In double stance the legs (``leg_m`` from hip to sole) are half a step from the hips on
-    either side, so the hips are lower by leg - sqrt(leg² - (step/2)²) than in standing. The
+    In double stance the legs (``leg_m``: the pelvis's height above the soles in standing) are
+    half a step from the pelvis on either side, so it is lower by leg - sqrt(leg² - (step/2)²)
+    than in standing. The
     walk holds the COG there throughout, with a full-weight height row, so the body moves at the
     constant height the preview's cart-table model assumes. Before (c_z just below standing,
     reached only in single stance, with a light height row [0086]), each step was a vault the
@@ -274,6 +276,7 @@ class WalkingController:
         if self.references is None or self.estimator is None:
             self._start(meas)
         assert self.references is not None and self.estimator is not None
+        assert self.lateral is not None
         ref = self._reference(meas)
         self._advance_stance(ref, meas)
         supports = self.stance.support_feet
@@ -281,7 +284,7 @@ class WalkingController:
         toe_x = self.soles.half_length_m
         toe_foot = 1 - self.receiving_foot if self.toe_off else -1
         est = self.estimator.update(meas, supports, toe_foot, toe_x)
-        if self.stop is None and self.lateral is not None and self.stance in _STEPPING:
+        if self.stop is None and self.stance in _STEPPING:
             self.lateral.update(ref, est.cog_m, est.cog_velocity_mps)
         part = partition(supports, self.receiving_foot, self.toe_off)
         basis = constrained_basis(est.kin, part, toe_x)
