@@ -10,6 +10,14 @@
   filter is time-invariant, so its steady-state gain is computed once (discrete Riccati).
 - Swing sole position from the foot position sensor ([0019]); trunk attitude from the IMU; COG
   height from the kinematics.
+- Standing calibration, sideways: at the first tick, standing on both feet, the split of the
+  weight between the two load cells puts the centre of pressure under the true COG sideways;
+  its difference from the kinematic COG of the nominal model (the patient's segments are not
+  the model's: masses, centres of mass) is kept as an offset on the COG for the whole trial. A
+  1.4 cm sideways offset of the patient's segment centres made the patent's gait fall in its
+  first strides. Fore-aft the feet stand side by side, so the split says nothing there, and
+  each foot's own centre of pressure at the first tick is that of the motors' initial ankle
+  torques, not of the balance (6 mm behind the COG on the default plant): no offset in x.
 """
 
 from __future__ import annotations
@@ -75,12 +83,20 @@ class Estimator:
         self.kalman_started = False
         self.base_velocity = np.zeros(3)
         self.weight_n = nominal.total_mass_kg * GRAVITY_MPS2
+        self.cog_offset_m = np.zeros(3)  # standing calibration, sideways only [m]
 
     def reset(self, meas: Measurements) -> Estimate:
-        """Start from standing at rest on both feet; the filter starts at the measured COG."""
+        """Start from standing at rest on both feet: calibrate the COG's sideways offset on the
+        load cells' centre of pressure, then start the filter at the calibrated COG."""
         self.base_velocity = np.zeros(3)
         self.kalman_started = False
-        return self.update(meas, supports=(0, 1))
+        self.cog_offset_m = np.zeros(3)
+        est = self.update(meas, supports=(0, 1))
+        if (est.vertical_load_n > LOADED_FRACTION * self.weight_n).all():
+            self.cog_offset_m[1] = est.cop_measured_m[1] - est.kin.com_m[1]
+            self.kalman_started = False
+            est = self.update(meas, supports=(0, 1))
+        return est
 
     def update(
         self,
@@ -116,10 +132,11 @@ class Estimator:
         v[:3] = self.base_velocity
         cog_velocity = kin.com_jacobian @ v
         cop = self._centre_of_pressure(meas, kin, load)
+        cog = kin.com_m + self.cog_offset_m
         if not self.kalman_started:
-            self.kalman.reset(kin.com_m, cop)
+            self.kalman.reset(cog, cop)
             self.kalman_started = True
-        x = self.kalman.update(kin.com_m, cog_velocity, cop)
+        x = self.kalman.update(cog, cog_velocity, cop)
         return Estimate(
             q=q,
             v=v,

@@ -270,7 +270,7 @@ class WalkingController:
         est = self.estimator.reset(meas)
         self.receiving_foot = 1 - self.references.footsteps[0].foot
         self.t0_s = meas.t_s
-        self.start_cog_m = est.kin.com_m.copy()
+        self.start_cog_m = est.cog_m.copy()
 
     def step(self, meas: Measurements) -> Command:
         if self.references is None or self.estimator is None:

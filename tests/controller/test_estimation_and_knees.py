@@ -1,6 +1,7 @@
 """The estimator against the plant's truth, the knee-maxima deterrent and the knee-row switch."""
 
 import numpy as np
+import pytest
 
 from controller.estimator import Estimator
 from controller.kinematics import NominalModel
@@ -9,6 +10,7 @@ from controller.posture import PostureController
 from controller.walking import KNEE_ROWS_FULL_RAD, KNEE_ROWS_OFF_RAD, knee_row_activation
 from sim.body import build_body
 from sim.config import PlantConfig, SensorConfig
+from sim.mismatch import ModelMismatch, perturbed_model
 from sim.pinocchio_plant import PinocchioPlant
 
 
@@ -22,6 +24,21 @@ def test_estimated_cog_and_base_match_the_plant_truth_while_standing():
     np.testing.assert_allclose(est.q[:3], truth.q[:3], atol=1e-9)
     np.testing.assert_allclose(est.cog_m, truth.com_m, atol=1e-6)
     np.testing.assert_allclose(est.vertical_load_n.sum(), body.total_mass_kg * 9.81, rtol=0.01)
+
+
+def test_standing_calibration_finds_a_patient_whose_segments_are_not_the_model():
+    """Every human segment's centre of mass 1.4 cm to the left, the trunk 15 % heavier (campaign
+    mismatch sample 105's kind): the nominal model's kinematic COG is then 8 mm off sideways; the
+    calibrated estimate is within the load cells' noise."""
+    body = build_body()
+    mismatch = ModelMismatch(
+        segment_mass_scale=(1.15, 1.0, 1.0, 1.0), com_offset_m=(0.0, 0.014, 0.0)
+    )
+    plant = PinocchioPlant(body, model=perturbed_model(body, mismatch))
+    est = Estimator(NominalModel(body.model), plant.dt_control_s, 0.87).reset(plant.reset())
+    truth = plant.true_state().com_m
+    assert abs(est.kin.com_m[1] - truth[1]) > 0.006
+    assert est.cog_m[1] == pytest.approx(truth[1], abs=0.002)
 
 
 def test_kalman_estimates_of_cog_and_zmp_in_quiet_standing_with_noisy_sensors():
