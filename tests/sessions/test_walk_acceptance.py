@@ -43,9 +43,9 @@ def test_the_patents_experiment_walks_ten_strides_start_to_stop(
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 4 open: the measured load share of the patent's experiment is 385 N RMS from "
+    reason="issue 4 open: the measured load share of the patent's experiment is 388 N RMS from "
     "α(t) (seed 0; the slow walks 310-322 N): each 0.18 s double stance rocks the total load "
-    "between 0.3 and 2.4 body weights (README)",
+    "between 0.2 and 2.4 body weights (README)",
 )
 def test_the_patents_experiment_transfers_the_load_along_alpha(
     patents_experiment: dict[str, Any],
@@ -65,10 +65,10 @@ def test_the_patents_gait_walks_with_a_patient_heavier_than_the_model(tmp_path: 
 # The corners of T_step 0.7-1.4 s, step 0.2-0.55 m, A 0.22-0.40 m, h_z 0.04-0.10 m that fall,
 # with what was measured (fall time, strides completed of 2).
 FALLS = {
-    (0.7, 0.55, 0.22, 0.04): "falls at 4.8 s (0 strides)",
-    (0.7, 0.55, 0.22, 0.10): "falls at 4.2 s (0 strides)",
-    (0.7, 0.55, 0.40, 0.04): "falls at 4.6 s (1 stride)",
-    (0.7, 0.55, 0.40, 0.10): "falls at 4.8 s (0 strides)",
+    (0.7, 0.55, 0.22, 0.04): "falls at 4.6 s (0 strides)",
+    (0.7, 0.55, 0.22, 0.10): "falls at 4.3 s (0 strides)",
+    (0.7, 0.55, 0.40, 0.04): "falls at 4.4 s (0 strides)",
+    (0.7, 0.55, 0.40, 0.10): "falls at 4.6 s (0 strides)",
     (1.4, 0.55, 0.22, 0.04): "falls at 4.5 s (0 strides)",
     (1.4, 0.55, 0.22, 0.10): "falls at 4.6 s (0 strides)",
     (1.4, 0.55, 0.40, 0.04): "falls at 4.3 s (0 strides)",
