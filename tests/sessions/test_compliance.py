@@ -165,9 +165,10 @@ def test_emg_torque_tracks_the_true_patient_torque_in_the_walk(hemiparetic_walks
 
 @pytest.mark.xfail(
     strict=True,
-    reason="measured (2 strides, slow gait, 2026-12-21): with knee_l unpowered the healthy patient "
-    "falls at 3.71 s (3.90 s with the contact wrench cone alone, 4.63 s before it and the "
-    "torque bounds; what follows was measured then): the patient still holds its standing "
+    reason="measured (2 strides, slow gait): with knee_l unpowered the healthy patient falls at "
+    "3.70 s (2026-12-22, the walk's new height; 3.71 s on 2026-12-21, 3.90 s with the contact "
+    "wrench cone alone, 4.63 s before it and the torque bounds, when what follows was "
+    "measured): the patient still holds its standing "
     "posture through the first lift-off (the toe carries 50-120 N for 0.2 s; -37 to -73 N·m of"
     " knee extension), then the hip, tracking the foot, pulls back, the knee slams straight at"
     " -6.5 rad/s and the foot lands 0.4 s early. A hip that aims the leg from a knee half-way "
