@@ -145,12 +145,12 @@ def walking_height(standing_m: float, leg_m: float, step_m: float) -> float:
 
     In double stance the legs (``leg_m``: the pelvis's height above the soles in standing) are
     half a step from the pelvis on either side, so it is lower by leg - sqrt(leg² - (step/2)²)
-    than in standing. The
-    walk holds the COG there throughout, with a full-weight height row, so the body moves at the
-    constant height the preview's cart-table model assumes. Before (c_z just below standing,
-    reached only in single stance, with a light height row [0086]), each step was a vault the
-    plan did not contain: the COG sank 3 cm in double stance and climbed back in single stance,
-    paying for the climb with its forward speed, and every step of 0.4 m or more fell.
+    than in standing. The walk holds the COG there throughout, with a full-weight height row,
+    so the body moves at the constant height the preview's cart-table model assumes. Before
+    (c_z just below standing, reached only in single stance, with a light height row [0086]),
+    each step was a vault the plan did not contain: the COG sank 3 cm in double stance and
+    climbed back in single stance, paying for the climb with its forward speed, and every step
+    of 0.4 m or more fell.
     """
     return standing_m - (leg_m - np.sqrt(leg_m**2 - (step_m / 2) ** 2))
 
