@@ -8,8 +8,16 @@
   c̈ = ω² (c - p), state [c, ċ, p] (p a random walk), measured by the kinematic COG of the
   nominal model, its velocity J_com·v, and the centre of pressure of the load cells. The
   filter is time-invariant, so its steady-state gain is computed once (discrete Riccati).
-- Swing sole position from the foot position sensor ([0019]); trunk attitude from the IMU; COG
-  height from the kinematics.
+- Sole positions from the foot position sensor ([0019]) through a complementary filter with the
+  kinematic sole velocity (`SolePositionFilter`): the sensor's millimetre of noise each tick,
+  fed straight into the swing-foot and COG rows at their gains (25 and 8 /s) and differentiated
+  by the inner loop's feed-forward, made the commanded torques jump by 20-60 N·m from one tick
+  to the next (RMS of the second difference over the patent's gait, most joints); the motor
+  lag filtered it out of the walk, but a 4 ms sensor delay made it fall.
+- Trunk attitude from the IMU's attitude through a complementary filter with its gyro
+  (`AttitudeFilter`), for the same reason: 1 mrad of attitude noise each tick at the attitude
+  row's 15 /s is 15 mrad/s of noise on the hips' velocity references.
+- COG height from the kinematics.
 - Standing calibration, sideways: at the first tick, standing on both feet, the split of the
   weight between the two load cells puts the centre of pressure under the true COG sideways;
   its difference from the kinematic COG of the nominal model (the patient's segments are not
@@ -49,7 +57,7 @@ class Estimate:
     cop_measured_m: np.ndarray  # (2,) raw centre of pressure of both load cells
     vertical_load_n: np.ndarray  # (2,) [left, right]
     trunk_rpy_rad: np.ndarray  # (3,)
-    sole_measured_m: np.ndarray  # (2, 3) sole centres from the foot position sensor
+    sole_filtered_m: np.ndarray  # (2, 3) sole centres, `SolePositionFilter`
 
 
 class LipmKalmanFilter:
@@ -74,6 +82,68 @@ class LipmKalmanFilter:
         return self.x
 
 
+class SolePositionFilter:
+    """Complementary filter of both sole centres [m]: the foot position sensor at low frequency,
+    the kinematic sole velocity at high frequency, crossing over at 1/`TIME_CONSTANT_S`.
+
+    The kinematics (encoders, gyro, the supports' zero velocity) know how a sole moves from one
+    tick to the next to a few micrometres; the sensor knows where it is, to a millimetre each
+    tick but without drift. The prediction uses the previous tick's velocity (an error of
+    dt²·acceleration, micrometres). A white noise σ comes out as σ·sqrt(β/(2-β)), β = dt/(τ+dt):
+    0.1 σ at τ = 50 ms, without the lag a low-pass filter of that bandwidth would add.
+    """
+
+    TIME_CONSTANT_S = 0.05
+
+    def __init__(self, dt_s: float) -> None:
+        self.dt_s = dt_s
+        self.blend = dt_s / (self.TIME_CONSTANT_S + dt_s)
+        self.position_m = np.zeros((2, 3))
+        self.velocity_mps = np.zeros((2, 3))
+
+    def reset(self, sensed_m: np.ndarray) -> None:
+        """Start at the sensed positions (2, 3) [m], at rest."""
+        self.position_m = np.array(sensed_m, dtype=float)
+        self.velocity_mps = np.zeros((2, 3))
+
+    def update(self, sensed_m: np.ndarray) -> np.ndarray:
+        """The filtered sole centres (2, 3) [m] at this tick, from the sensed ones (2, 3) [m]."""
+        predicted = self.position_m + self.dt_s * self.velocity_mps
+        self.position_m = predicted + self.blend * (sensed_m - predicted)
+        return self.position_m
+
+    def moved(self, velocity_mps: np.ndarray) -> None:
+        """The kinematic sole velocities (2, 3) [m/s] (world) of this tick, for the next."""
+        self.velocity_mps = velocity_mps
+
+
+class AttitudeFilter:
+    """Complementary filter of the trunk's rotation: the IMU's attitude at low frequency, its
+    gyro (trunk frame) at high frequency, crossing over at 1/`TIME_CONSTANT_S`.
+
+    Integrated over τ, the gyro's 5 mrad/s of white noise is 0.04 mrad; the attitude's 1 mrad
+    comes out as 0.07 mrad (σ·sqrt(β/(2-β)), β = dt/(τ+dt)).
+    """
+
+    TIME_CONSTANT_S = 0.1
+
+    def __init__(self, dt_s: float) -> None:
+        self.dt_s = dt_s
+        self.blend = dt_s / (self.TIME_CONSTANT_S + dt_s)
+        self.rotation = np.eye(3)
+
+    def reset(self, rpy_rad: np.ndarray) -> None:
+        """Start at the sensed attitude (roll, pitch, yaw) [rad]."""
+        self.rotation = pin.rpy.rpyToMatrix(*np.asarray(rpy_rad, dtype=float))
+
+    def update(self, rpy_rad: np.ndarray, rate_rad_s: np.ndarray) -> np.ndarray:
+        """The filtered rotation (3, 3) from the sensed attitude [rad], trunk-frame rate [rad/s]."""
+        predicted = self.rotation @ pin.exp3(self.dt_s * np.asarray(rate_rad_s, dtype=float))
+        sensed = pin.rpy.rpyToMatrix(*np.asarray(rpy_rad, dtype=float))
+        self.rotation = predicted @ pin.exp3(self.blend * pin.log3(predicted.T @ sensed))
+        return self.rotation
+
+
 class Estimator:
     """Turns `Measurements` into an `Estimate` using only the nominal model."""
 
@@ -81,6 +151,8 @@ class Estimator:
         self.nominal = nominal
         self.kalman = LipmKalmanFilter(dt_s, com_height_m)
         self.kalman_started = False
+        self.soles = SolePositionFilter(dt_s)
+        self.attitude = AttitudeFilter(dt_s)
         self.base_velocity = np.zeros(3)
         self.weight_n = nominal.total_mass_kg * GRAVITY_MPS2
         self.cog_offset_m = np.zeros(3)  # standing calibration, sideways only [m]
@@ -91,10 +163,14 @@ class Estimator:
         self.base_velocity = np.zeros(3)
         self.kalman_started = False
         self.cog_offset_m = np.zeros(3)
+        self.soles.reset(meas.foot_position_m)
+        self.attitude.reset(meas.trunk_rpy_rad)
         est = self.update(meas, supports=(0, 1))
         if (est.vertical_load_n > LOADED_FRACTION * self.weight_n).all():
             self.cog_offset_m[1] = est.cop_measured_m[1] - est.kin.com_m[1]
             self.kalman_started = False
+            self.soles.reset(meas.foot_position_m)
+            self.attitude.reset(meas.trunk_rpy_rad)
             est = self.update(meas, supports=(0, 1))
         return est
 
@@ -107,7 +183,7 @@ class Estimator:
     ) -> Estimate:
         """The estimate at one tick; ``toe_foot`` rolls on its toe line ``toe_x_m`` [m] ahead of
         its sole centre (its toe point, not its centre, is still)."""
-        rotation = pin.rpy.rpyToMatrix(*meas.trunk_rpy_rad)
+        rotation = self.attitude.update(meas.trunk_rpy_rad, meas.trunk_rate_rad_s)
         joints = np.asarray(meas.joint_angle_rad, dtype=float)
         load = np.maximum(np.asarray(meas.foot_force_n)[:, 2], 0.0)
         q = self.nominal.configuration(np.zeros(3), rotation, joints)
@@ -116,8 +192,8 @@ class Estimator:
         if weights.sum() <= LOADED_FRACTION * self.weight_n:
             weights = np.array([1.0 if f in supports else 0.0 for f in (0, 1)])
         weights /= weights.sum()
-        sensed = np.asarray(meas.foot_position_m, dtype=float)
-        q[:3] = weights @ (sensed - soles_m)
+        soles_world = self.soles.update(np.asarray(meas.foot_position_m, dtype=float))
+        q[:3] = weights @ (soles_world - soles_m)
         omega = np.asarray(meas.trunk_rate_rad_s, dtype=float)
         v = np.concatenate([self.base_velocity, omega, meas.joint_velocity_rad_s])
         kin = self.nominal.update(q, v)
@@ -130,6 +206,7 @@ class Estimator:
         rhs = -(weights @ (still @ v[3:]))
         self.base_velocity = kin.base_rotation.T @ rhs
         v[:3] = self.base_velocity
+        self.soles.moved(kin.sole_jacobian[:, :3] @ v)
         cog_velocity = kin.com_jacobian @ v
         cop = self._centre_of_pressure(meas, kin, load)
         cog = kin.com_m + self.cog_offset_m
@@ -146,8 +223,8 @@ class Estimator:
             zmp_m=x[2].copy(),
             cop_measured_m=cop,
             vertical_load_n=load,
-            trunk_rpy_rad=np.asarray(meas.trunk_rpy_rad, dtype=float),
-            sole_measured_m=sensed,
+            trunk_rpy_rad=pin.rpy.matrixToRpy(rotation),
+            sole_filtered_m=soles_world.copy(),
         )
 
     def _centre_of_pressure(self, meas: Measurements, kin: KinematicState, load: np.ndarray):

@@ -518,7 +518,7 @@ class WalkingController:
         g = self.gains.outer
         rotation = est.kin.sole_rotation[swing]
         if self.swing_start is None:
-            offset = est.sole_measured_m[swing] - np.asarray(ref.sole_m[swing], dtype=float)
+            offset = est.sole_filtered_m[swing] - np.asarray(ref.sole_m[swing], dtype=float)
             pitch = float(np.arctan2(-rotation[2, 0], rotation[0, 0]))
             self.swing_start = (offset, pitch) if pitch > 0.0 else (np.zeros(3), 0.0)
         offset, lift_pitch = self.swing_start
@@ -526,7 +526,7 @@ class WalkingController:
         target_pos = np.asarray(ref.sole_m[swing], dtype=float) + (1.0 - s) * offset
         target_vel = np.asarray(ref.sole_velocity_mps[swing], dtype=float)
         target_vel = target_vel - (s_rate / SWING_FLATTEN_S) * offset
-        position_error = target_pos - est.sole_measured_m[swing]
+        position_error = target_pos - est.sole_filtered_m[swing]
         linear = target_vel + g.swing_position * position_error
         if ref.swing_foot != swing:
             # Late touchdown: the plan has landed this foot; press it down until contact.

@@ -1,9 +1,10 @@
 """The estimator against the plant's truth, the knee-maxima deterrent and the knee-row switch."""
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
-from controller.estimator import Estimator
+from controller.estimator import AttitudeFilter, Estimator, SolePositionFilter
 from controller.kinematics import NominalModel
 from controller.knee_deterrent import KneeMaximaDeterrent
 from controller.posture import PostureController
@@ -49,7 +50,7 @@ def test_kalman_estimates_of_cog_and_zmp_in_quiet_standing_with_noisy_sensors():
     posture = PostureController(body.model, q0)
     estimator = Estimator(NominalModel(body.model), plant.dt_control_s, 0.87)
     estimator.reset(meas)
-    cog_errors, zmp_errors = [], []
+    cog_errors, zmp_errors, rpy_errors = [], [], []
     for _ in range(500):
         meas = plant.step(posture.step(meas))
         est = estimator.update(meas, (0, 1))
@@ -57,10 +58,53 @@ def test_kalman_estimates_of_cog_and_zmp_in_quiet_standing_with_noisy_sensors():
         cog_errors.append(est.cog_m - truth.com_m)
         # Quiet standing: the ZMP is under the COG.
         zmp_errors.append(est.zmp_m - truth.com_m[:2])
+        trunk = pin.Quaternion(truth.q[3:7]).matrix()
+        rpy_errors.append(est.trunk_rpy_rad - pin.rpy.matrixToRpy(trunk))
     # The base is placed from the foot-position sensor (σ = 1 mm per foot, two feet averaged:
     # σ ≈ 0.7 mm); 400 samples stay within about 4 σ.
     assert np.abs(np.array(cog_errors)[100:]).max() < 0.003  # [m]
     assert np.abs(np.array(zmp_errors)[100:]).max() < 0.005  # [m]
+    # The IMU's attitude noise is 1 mrad per tick (a 400-sample maximum near 3.5 mrad).
+    assert np.abs(np.array(rpy_errors)[100:]).max() < 0.5e-3  # [rad]
+
+
+def test_sole_filter_follows_a_moving_sole_with_a_tenth_of_the_sensor_noise():
+    """A sole swinging forward at 1 m/s, sensed with the default 1 mm of noise per tick, its
+    kinematic velocity known to 2 mm/s: the filtered position carries neither lag nor more
+    than a sixth of the sensor's noise."""
+    rng = np.random.default_rng(3)
+    dt, filt = 1e-3, SolePositionFilter(1e-3)
+    velocity = np.array([[1.0, 0.0, 0.2], [0.0, 0.0, 0.0]])
+    true = np.array([[0.0, 0.1, 0.0], [0.0, -0.1, 0.0]])
+    filt.reset(true)
+    errors = []
+    for _ in range(1000):
+        filt.moved(velocity + 0.002 * rng.standard_normal((2, 3)))
+        true = true + dt * velocity
+        errors.append(filt.update(true + 0.001 * rng.standard_normal((2, 3))) - true)
+    settled = np.array(errors)[200:]
+    assert np.sqrt((settled**2).mean()) < 0.17e-3  # [m]
+    # A low-pass filter of the same τ (50 ms) would lag 5 cm behind at 1 m/s.
+    assert np.abs(settled.mean(axis=0)).max() < 0.3e-3  # [m]
+
+
+def test_attitude_filter_follows_a_turning_trunk_with_a_tenth_of_the_imu_noise():
+    """The trunk pitching at 0.5 rad/s and rolling at -0.2 rad/s; attitude noise 1 mrad, gyro
+    noise 5 mrad/s (the defaults): the filtered attitude is within a sixth of the attitude's
+    noise."""
+    rng = np.random.default_rng(4)
+    dt, filt = 1e-3, AttitudeFilter(1e-3)
+    rate = np.array([-0.2, 0.5, 0.0])  # trunk frame [rad/s]
+    rotation = np.eye(3)
+    filt.reset(np.zeros(3))
+    errors = []
+    for _ in range(600):
+        rotation = rotation @ pin.exp3(dt * rate)
+        sensed = pin.rpy.matrixToRpy(rotation) + 0.001 * rng.standard_normal(3)
+        estimate = filt.update(sensed, rate + 0.005 * rng.standard_normal(3))
+        errors.append(pin.log3(rotation.T @ estimate))
+    settled = np.array(errors)[300:]
+    assert np.sqrt((settled**2).mean()) < 0.17e-3  # [rad]
 
 
 def test_deterrent_drives_the_straightest_knee_to_its_margin():
