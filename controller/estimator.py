@@ -5,9 +5,15 @@
   position sensor sees them (double stance: average weighted by the measured loads). Base
   linear velocity from the zero velocity of the supporting sole(s).
 - COG and ZMP: a Kalman filter per horizontal axis on the linear inverted pendulum
-  c̈ = ω² (c - p), state [c, ċ, p] (p a random walk), measured by the kinematic COG of the
-  nominal model, its velocity J_com·v, and the centre of pressure of the load cells. The
-  filter is time-invariant, so its steady-state gain is computed once (discrete Riccati).
+  c̈ = ω² (c - p), state [c, ċ, p, b] (p a random walk, b the nominal model's COG error, a slow
+  random walk), measured by the kinematic COG of the nominal model (c + b), its velocity J_com·v,
+  the centre of pressure of the load cells (p) and the body-COM sensor ([0019]: "body center of
+  mass, from suitable sensors"; c, weighted as a 5 mm sensor). The patient's segments are not
+  the model's (masses, centres of mass): the kinematic COG is off by b, 1-2 cm in the
+  campaign's mismatch samples. The kinematics give the COG's motion tick by tick, the COM
+  sensor where it is on average: b settles in 0.6 s (63 %), and starts at the first tick's
+  difference. The filter is time-invariant, so its steady-state gain is computed once
+  (discrete Riccati).
 - Sole positions from the foot position sensor ([0019]) through a complementary filter with the
   kinematic sole velocity (`SolePositionFilter`): the sensor's millimetre of noise each tick,
   fed straight into the swing-foot and COG rows at their gains (25 and 8 /s) and differentiated
@@ -18,14 +24,6 @@
   (`AttitudeFilter`), for the same reason: 1 mrad of attitude noise each tick at the attitude
   row's 15 /s is 15 mrad/s of noise on the hips' velocity references.
 - COG height from the kinematics.
-- Standing calibration, sideways: at the first tick, standing on both feet, the split of the
-  weight between the two load cells puts the centre of pressure under the true COG sideways;
-  its difference from the kinematic COG of the nominal model (the patient's segments are not
-  the model's: masses, centres of mass) is kept as an offset on the COG for the whole trial. A
-  1.4 cm sideways offset of the patient's segment centres made the patent's gait fall in its
-  first strides. Fore-aft the feet stand side by side, so the split says nothing there, and
-  each foot's own centre of pressure at the first tick is that of the motors' initial ankle
-  torques, not of the balance (6 mm behind the COG on the default plant): no offset in x.
 """
 
 from __future__ import annotations
@@ -53,6 +51,7 @@ class Estimate:
     kin: KinematicState
     cog_m: np.ndarray  # (3,) filtered x, y; kinematic z
     cog_velocity_mps: np.ndarray  # (3,)
+    cog_bias_m: np.ndarray  # (2,) x, y: the nominal model's kinematic COG minus the COG [m]
     zmp_m: np.ndarray  # (2,) filtered
     cop_measured_m: np.ndarray  # (2,) raw centre of pressure of both load cells
     vertical_load_n: np.ndarray  # (2,) [left, right]
@@ -61,24 +60,49 @@ class Estimate:
 
 
 class LipmKalmanFilter:
-    """Steady-state Kalman filter on the linear inverted pendulum, both horizontal axes."""
+    """Steady-state Kalman filter on the linear inverted pendulum with a COG bias, both axes.
+
+    State per axis [c, ċ, p, b]; measurements [c + b, ċ, p, c] (kinematic COG, its rate, the
+    centre of pressure, the COM sensor).
+    """
+
+    MEASUREMENT_STD = (0.002, 0.02, 0.01, 0.005)  # kinematic COG [m], rate [m/s], CoP [m], COM
+    BIAS_WALK = 3e-4  # random walk of the bias [m/sqrt(s)]: 0.6 s to 63 % of a step of b
 
     def __init__(self, dt_s: float, com_height_m: float) -> None:
         w2 = GRAVITY_MPS2 / com_height_m
-        self.A = np.array([[1.0, dt_s, 0.0], [w2 * dt_s, 1.0, -w2 * dt_s], [0.0, 0.0, 1.0]])
-        q_noise = np.diag([1e-8, (0.5 * dt_s) ** 2, (0.05 * np.sqrt(dt_s)) ** 2])
-        r_noise = np.diag([0.002**2, 0.02**2, 0.01**2])  # COG [m], COG rate [m/s], CoP [m]
-        P = solve_discrete_are(self.A.T, np.eye(3), q_noise, r_noise)
-        self.gain = P @ np.linalg.inv(P + r_noise)
-        self.x = np.zeros((3, 2))  # columns: x axis, y axis
+        self.A = np.array(
+            [
+                [1.0, dt_s, 0.0, 0.0],
+                [w2 * dt_s, 1.0, -w2 * dt_s, 0.0],
+                [0.0, 0.0, 1.0, 0.0],
+                [0.0, 0.0, 0.0, 1.0],
+            ]
+        )
+        self.H = np.array([[1.0, 0, 0, 1], [0, 1, 0, 0], [0, 0, 1, 0], [1, 0, 0, 0]])
+        walk = np.sqrt(dt_s) * np.array([0.0, 0.0, 0.05, self.BIAS_WALK])
+        q_noise = np.diag([1e-8, (0.5 * dt_s) ** 2, walk[2] ** 2, walk[3] ** 2])
+        r_noise = np.diag(np.square(self.MEASUREMENT_STD))
+        P = solve_discrete_are(self.A.T, self.H.T, q_noise, r_noise)
+        self.gain = P @ self.H.T @ np.linalg.inv(self.H @ P @ self.H.T + r_noise)
+        self.x = np.zeros((4, 2))  # columns: x axis, y axis
 
-    def reset(self, cog_m: np.ndarray, zmp_m: np.ndarray) -> None:
-        self.x = np.array([cog_m[:2], np.zeros(2), zmp_m])
+    def reset(self, kinematic_cog_m: np.ndarray, sensed_cog_m: np.ndarray, zmp_m: np.ndarray):
+        """Start at rest at the sensed COG, the bias the kinematic COG's offset from it [m]."""
+        c, kin = sensed_cog_m[:2], kinematic_cog_m[:2]
+        self.x = np.array([c, np.zeros(2), zmp_m, kin - c])
 
-    def update(self, cog_m: np.ndarray, cog_velocity_mps: np.ndarray, cop_m: np.ndarray):
+    def update(
+        self,
+        kinematic_cog_m: np.ndarray,
+        cog_velocity_mps: np.ndarray,
+        cop_m: np.ndarray,
+        sensed_cog_m: np.ndarray,
+    ) -> np.ndarray:
+        """The state (4, 2) [m, m/s, m, m] after this tick's measurements."""
         predicted = self.A @ self.x
-        measured = np.array([cog_m[:2], cog_velocity_mps[:2], cop_m])
-        self.x = predicted + self.gain @ (measured - predicted)
+        measured = np.array([kinematic_cog_m[:2], cog_velocity_mps[:2], cop_m, sensed_cog_m[:2]])
+        self.x = predicted + self.gain @ (measured - self.H @ predicted)
         return self.x
 
 
@@ -155,24 +179,14 @@ class Estimator:
         self.attitude = AttitudeFilter(dt_s)
         self.base_velocity = np.zeros(3)
         self.weight_n = nominal.total_mass_kg * GRAVITY_MPS2
-        self.cog_offset_m = np.zeros(3)  # standing calibration, sideways only [m]
 
     def reset(self, meas: Measurements) -> Estimate:
-        """Start from standing at rest on both feet: calibrate the COG's sideways offset on the
-        load cells' centre of pressure, then start the filter at the calibrated COG."""
+        """Start from standing at rest on both feet."""
         self.base_velocity = np.zeros(3)
         self.kalman_started = False
-        self.cog_offset_m = np.zeros(3)
         self.soles.reset(meas.foot_position_m)
         self.attitude.reset(meas.trunk_rpy_rad)
-        est = self.update(meas, supports=(0, 1))
-        if (est.vertical_load_n > LOADED_FRACTION * self.weight_n).all():
-            self.cog_offset_m[1] = est.cop_measured_m[1] - est.kin.com_m[1]
-            self.kalman_started = False
-            self.soles.reset(meas.foot_position_m)
-            self.attitude.reset(meas.trunk_rpy_rad)
-            est = self.update(meas, supports=(0, 1))
-        return est
+        return self.update(meas, supports=(0, 1))
 
     def update(
         self,
@@ -209,16 +223,17 @@ class Estimator:
         self.soles.moved(kin.sole_jacobian[:, :3] @ v)
         cog_velocity = kin.com_jacobian @ v
         cop = self._centre_of_pressure(meas, kin, load)
-        cog = kin.com_m + self.cog_offset_m
+        sensed_cog = np.asarray(meas.com_position_m, dtype=float)
         if not self.kalman_started:
-            self.kalman.reset(cog, cop)
+            self.kalman.reset(kin.com_m, sensed_cog, cop)
             self.kalman_started = True
-        x = self.kalman.update(cog, cog_velocity, cop)
+        x = self.kalman.update(kin.com_m, cog_velocity, cop, sensed_cog)
         return Estimate(
             q=q,
             v=v,
             kin=kin,
             cog_m=np.array([x[0, 0], x[0, 1], kin.com_m[2]]),
+            cog_bias_m=x[3].copy(),
             cog_velocity_mps=np.array([x[1, 0], x[1, 1], cog_velocity[2]]),
             zmp_m=x[2].copy(),
             cop_measured_m=cop,

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pinocchio as pin
-import pytest
 
 from controller.estimator import AttitudeFilter, Estimator, SolePositionFilter
 from controller.kinematics import NominalModel
@@ -27,19 +26,30 @@ def test_estimated_cog_and_base_match_the_plant_truth_while_standing():
     np.testing.assert_allclose(est.vertical_load_n.sum(), body.total_mass_kg * 9.81, rtol=0.01)
 
 
-def test_standing_calibration_finds_a_patient_whose_segments_are_not_the_model():
-    """Every human segment's centre of mass 1.4 cm to the left, the trunk 15 % heavier (campaign
-    mismatch sample 105's kind): the nominal model's kinematic COG is then 8 mm off sideways; the
-    calibrated estimate is within the load cells' noise."""
+def test_cog_bias_is_found_for_a_patient_whose_segments_are_not_the_model():
+    """Every human segment's centre of mass 1.4 cm ahead and to the left, the trunk 15 % heavier
+    (campaign mismatch samples 105 and 136's kind): the nominal model's kinematic COG is then
+    about 8 mm off each way; the estimate, corrected by the COM sensor through the filter's bias
+    state, stays within 2 mm of the true COG while standing for a second."""
     body = build_body()
     mismatch = ModelMismatch(
-        segment_mass_scale=(1.15, 1.0, 1.0, 1.0), com_offset_m=(0.0, 0.014, 0.0)
+        segment_mass_scale=(1.15, 1.0, 1.0, 1.0), com_offset_m=(0.014, 0.014, 0.0)
     )
     plant = PinocchioPlant(body, model=perturbed_model(body, mismatch))
-    est = Estimator(NominalModel(body.model), plant.dt_control_s, 0.87).reset(plant.reset())
-    truth = plant.true_state().com_m
-    assert abs(est.kin.com_m[1] - truth[1]) > 0.006
-    assert est.cog_m[1] == pytest.approx(truth[1], abs=0.002)
+    q0 = body.neutral_standing()
+    meas = plant.reset(q0)
+    posture = PostureController(body.model, q0)
+    estimator = Estimator(NominalModel(body.model), plant.dt_control_s, 0.87)
+    est = estimator.reset(meas)
+    errors = []
+    for _ in range(1000):
+        truth = plant.true_state().com_m
+        errors.append(est.cog_m[:2] - truth[:2])
+        meas = plant.step(posture.step(meas))
+        est = estimator.update(meas, (0, 1))
+    assert (np.abs(est.kin.com_m[:2] - truth[:2]) > 0.006).all()
+    assert np.abs(errors).max() < 0.002  # [m]
+    np.testing.assert_allclose(est.cog_bias_m, est.kin.com_m[:2] - truth[:2], atol=0.001)
 
 
 def test_kalman_estimates_of_cog_and_zmp_in_quiet_standing_with_noisy_sensors():

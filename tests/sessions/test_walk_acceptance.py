@@ -43,7 +43,7 @@ def test_the_patents_experiment_walks_ten_strides_start_to_stop(
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 4 open: the measured load share of the patent's experiment is 388 N RMS from "
+    reason="issue 4 open: the measured load share of the patent's experiment is 380 N RMS from "
     "α(t) (seed 0; the slow walks 310-322 N): each 0.18 s double stance rocks the total load "
     "between 0.2 and 2.4 body weights (README)",
 )
