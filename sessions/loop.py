@@ -188,7 +188,8 @@ def run_closed_loop(
     if progress is not None:
         stride, phase = _labels(controller)
         last = state if ticks else None
-        progress(Progress(ticks / n_ticks if n_ticks else 1.0, simulated, stride, phase, last))
+        done = 1.0 if stopped or not n_ticks else ticks / n_ticks
+        progress(Progress(done, simulated, stride, phase, last))
     used = tick_ns[:ticks] / 1e3
     return LoopResult(
         ticks=ticks,

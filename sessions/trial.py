@@ -9,7 +9,9 @@ scenario's controller, runs the loop (`sessions.loop`) and writes ``out_dir/reco
 - ``walk``: the patent's walking controller (`controller.walking`) from even standing through
   ``gait.strides`` strides back to even standing. It lasts the planned walk plus
   `WALK_MARGIN_S` (``duration_s``, when given, cuts it shorter) and stops `SETTLE_S` after the
-  controller reports the walk finished. Its metrics add the gait metrics of
+  controller reports the walk finished; once the supervisor's fall alarm has fired it runs up to
+  `FALL_WATCH_S` past that end, so that a body still falling at the end lands in the recording
+  and the metrics say it fell. Its metrics add the gait metrics of
   `sessions.gait_metrics` to the plant's. The walking controller runs under the safety
   supervisor (`controller.supervisor`): ``stop_at_s`` schedules a safe stop, ``faults`` corrupt
   the sensors (`sessions.perturbations`), and the metrics add ``safety_events``,
@@ -72,6 +74,7 @@ PUSH_FORCE_LIMIT_N = 5000.0
 STAND_DURATION_S = 5.0  # quiet standing when no duration is given [s]
 WALK_MARGIN_S = 0.5  # a walk may run this long past its plan (late touchdowns) [s]
 SETTLE_S = 0.25  # standing still after the walk, recorded before the trial stops [s]
+FALL_WATCH_S = 2.0  # after a fall alarm, how long past its end a walk runs to see it land [s]
 
 
 class TrialError(RuntimeError):
@@ -222,18 +225,25 @@ def _stand(config: TrialConfig, body: BodyModel, dt_s: float) -> ScenarioRun:
 
 
 class _StopAfterSettling:
-    """``stop_when`` of a walk: true `SETTLE_S` after the controller first reports it finished."""
+    """``stop_when`` of a walk: true `SETTLE_S` after the controller first reports it finished,
+    or at ``end_s`` [s] unless the supervisor's fall alarm has fired."""
 
-    def __init__(self, controller: WalkingController | Supervisor) -> None:
-        self.controller = controller
+    def __init__(self, supervisor: Supervisor, end_s: float) -> None:
+        self.supervisor = supervisor
+        self.end_s = end_s
         self.finished_at_s: float | None = None
 
     def __call__(self, state: TrueState) -> bool:
+        if state.t_s >= self.end_s - 1e-9 and not self._fall_alarm():
+            return True
         if self.finished_at_s is None:
-            if not self.controller.finished:
+            if not self.supervisor.finished:
                 return False
             self.finished_at_s = state.t_s
         return state.t_s >= self.finished_at_s + SETTLE_S - 1e-9
+
+    def _fall_alarm(self) -> bool:
+        return any(event.kind == "fall" for event in self.supervisor.events)
 
 
 def _walk(config: TrialConfig, body: BodyModel, dt_s: float) -> ScenarioRun:
@@ -261,7 +271,8 @@ def _walk(config: TrialConfig, body: BodyModel, dt_s: float) -> ScenarioRun:
     def metrics(recording: Recording) -> dict[str, Any]:
         return walking_metrics(recording, body, config.gait) | safety_metrics(supervisor, recording)
 
-    return ScenarioRun(supervisor, duration, q0, _StopAfterSettling(supervisor), metrics)
+    stop_when = _StopAfterSettling(supervisor, duration)
+    return ScenarioRun(supervisor, duration + FALL_WATCH_S, q0, stop_when, metrics)
 
 
 def safety_metrics(supervisor: Supervisor, recording: Recording) -> dict[str, Any]:

@@ -25,7 +25,7 @@ from controller.stance import Stance
 from controller.walking import STANCE_CODES
 from sessions.clinical_kinematics import N_BASE_Q, SWING_FOOT_OF_CODE
 from sessions.recording import Recording, load_recording
-from sessions.trial import SETTLE_S, PushSpec, TrialConfig, TrialResult, run_trial
+from sessions.trial import FALL_WATCH_S, SETTLE_S, PushSpec, TrialConfig, TrialResult, run_trial
 from sim.body import build_body
 
 SLOW = GaitParameters(step_length_m=0.3, foot_distance_m=0.28, t_step_s=0.9, strides=2)
@@ -269,3 +269,15 @@ def test_a_push_no_body_can_take_ends_the_walk_in_a_fall(tmp_path: Path) -> None
     lateral = recording["com_velocity_true_mps"][round(2.8 / dt), 1]
     assert lateral < -0.5  # the push moved the body to the right [m/s]
     assert json.loads((tmp_path / "metrics.json").read_text()) == m
+
+
+def test_a_walk_cut_short_while_falling_runs_on_until_the_body_lands(tmp_path: Path) -> None:
+    """The same push, the walk given 2.9 s: the fall alarm fires before its end, so the trial
+    runs on (up to `FALL_WATCH_S`) and says it fell, not that a walk ended standing."""
+    push = PushSpec(t_s=2.5, force_n=[0.0, -400.0, 0.0], duration_s=0.3)
+    config = TrialConfig(scenario="walk", gait=SLOW, seed=2, pushes=[push], duration_s=2.9)
+    m: dict[str, Any] = run_trial(config, tmp_path).metrics
+    alarms = [e["t_s"] for e in m["safety_events"] if e["kind"] == "fall"]
+    assert alarms and alarms[0] < 2.9
+    assert m["fell"] is True
+    assert 2.9 < m["fall_time_s"] < 2.9 + FALL_WATCH_S
