@@ -80,8 +80,7 @@ class LipmKalmanFilter:
             ]
         )
         self.H = np.array([[1.0, 0, 0, 1], [0, 1, 0, 0], [0, 0, 1, 0], [1, 0, 0, 0]])
-        walk = np.sqrt(dt_s) * np.array([0.0, 0.0, 0.05, self.BIAS_WALK])
-        q_noise = np.diag([1e-8, (0.5 * dt_s) ** 2, walk[2] ** 2, walk[3] ** 2])
+        q_noise = np.diag([1e-8, (0.5 * dt_s) ** 2, 0.05**2 * dt_s, self.BIAS_WALK**2 * dt_s])
         r_noise = np.diag(np.square(self.MEASUREMENT_STD))
         P = solve_discrete_are(self.A.T, self.H.T, q_noise, r_noise)
         self.gain = P @ self.H.T @ np.linalg.inv(self.H @ P @ self.H.T + r_noise)
