@@ -166,7 +166,8 @@ def test_emg_torque_tracks_the_true_patient_torque_in_the_walk(hemiparetic_walks
 @pytest.mark.xfail(
     strict=True,
     reason="measured (2 strides, slow gait): with knee_l unpowered the healthy patient falls at "
-    "3.70 s (2026-12-22, the walk's new height; 3.71 s on 2026-12-21, 3.90 s with the contact "
+    "3.74 s (2026-12-22, the estimator's filters; 3.70 s with the walk's new height; 3.71 s on "
+    "2026-12-21, 3.90 s with the contact "
     "wrench cone alone, 4.63 s before it and the torque bounds, when what follows was "
     "measured): the patient still holds its standing "
     "posture through the first lift-off (the toe carries 50-120 N for 0.2 s; -37 to -73 N·m of"

@@ -65,11 +65,11 @@ def test_the_patents_gait_walks_with_a_patient_heavier_than_the_model(tmp_path: 
 # The corners of T_step 0.7-1.4 s, step 0.2-0.55 m, A 0.22-0.40 m, h_z 0.04-0.10 m that fall,
 # with what was measured (fall time, strides completed of 2).
 FALLS = {
-    (0.7, 0.55, 0.22, 0.04): "falls at 4.6 s (0 strides)",
-    (0.7, 0.55, 0.22, 0.10): "falls at 4.3 s (0 strides)",
-    (0.7, 0.55, 0.40, 0.04): "falls at 4.4 s (0 strides)",
-    (0.7, 0.55, 0.40, 0.10): "falls at 4.6 s (0 strides)",
-    (1.4, 0.55, 0.22, 0.04): "falls at 4.5 s (0 strides)",
+    (0.7, 0.55, 0.22, 0.04): "falls at 5.2 s (1 stride)",
+    (0.7, 0.55, 0.22, 0.10): "falls at 4.2 s (0 strides)",
+    (0.7, 0.55, 0.40, 0.04): "falls at 4.6 s (1 stride)",
+    (0.7, 0.55, 0.40, 0.10): "falls at 4.3 s (0 strides)",
+    (1.4, 0.55, 0.22, 0.04): "falls at 4.6 s (0 strides)",
     (1.4, 0.55, 0.22, 0.10): "falls at 4.6 s (0 strides)",
     (1.4, 0.55, 0.40, 0.04): "falls at 4.3 s (0 strides)",
     (1.4, 0.55, 0.40, 0.10): "falls at 4.4 s (0 strides)",
