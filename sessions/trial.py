@@ -226,15 +226,16 @@ def _stand(config: TrialConfig, body: BodyModel, dt_s: float) -> ScenarioRun:
 
 class _StopAfterSettling:
     """``stop_when`` of a walk: true `SETTLE_S` after the controller first reports it finished,
-    or at ``end_s`` [s] unless the supervisor's fall alarm has fired."""
+    or at the last tick before ``end_s`` [s] (ticks of ``dt_s``) unless the supervisor's fall
+    alarm has fired."""
 
-    def __init__(self, supervisor: Supervisor, end_s: float) -> None:
+    def __init__(self, supervisor: Supervisor, end_s: float, dt_s: float) -> None:
         self.supervisor = supervisor
-        self.end_s = end_s
+        self.last_tick_s = end_s - dt_s
         self.finished_at_s: float | None = None
 
     def __call__(self, state: TrueState) -> bool:
-        if state.t_s >= self.end_s - 1e-9 and not self._fall_alarm():
+        if state.t_s >= self.last_tick_s - 1e-9 and not self._fall_alarm():
             return True
         if self.finished_at_s is None:
             if not self.supervisor.finished:
@@ -271,7 +272,7 @@ def _walk(config: TrialConfig, body: BodyModel, dt_s: float) -> ScenarioRun:
     def metrics(recording: Recording) -> dict[str, Any]:
         return walking_metrics(recording, body, config.gait) | safety_metrics(supervisor, recording)
 
-    stop_when = _StopAfterSettling(supervisor, duration)
+    stop_when = _StopAfterSettling(supervisor, duration, dt_s)
     return ScenarioRun(supervisor, duration + FALL_WATCH_S, q0, stop_when, metrics)
 
 
