@@ -78,7 +78,7 @@ def test_kalman_estimates_of_cog_and_zmp_in_quiet_standing_with_noisy_sensors():
     assert np.abs(np.array(rpy_errors)[100:]).max() < 0.5e-3  # [rad]
 
 
-def test_sole_filter_follows_a_moving_sole_with_a_tenth_of_the_sensor_noise():
+def test_sole_filter_follows_a_moving_sole_within_a_sixth_of_the_sensor_noise():
     """A sole swinging forward at 1 m/s, sensed with the default 1 mm of noise per tick, its
     kinematic velocity known to 2 mm/s: the filtered position carries neither lag nor more
     than a sixth of the sensor's noise."""
@@ -98,7 +98,7 @@ def test_sole_filter_follows_a_moving_sole_with_a_tenth_of_the_sensor_noise():
     assert np.abs(settled.mean(axis=0)).max() < 0.3e-3  # [m]
 
 
-def test_attitude_filter_follows_a_turning_trunk_with_a_tenth_of_the_imu_noise():
+def test_attitude_filter_follows_a_turning_trunk_within_a_sixth_of_the_imu_noise():
     """The trunk pitching at 0.5 rad/s and rolling at -0.2 rad/s; attitude noise 1 mrad, gyro
     noise 5 mrad/s (the defaults): the filtered attitude is within a sixth of the attitude's
     noise."""
