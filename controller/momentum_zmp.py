@@ -67,8 +67,14 @@ class MomentumZmpProfile:
         self.blend = dt_s / (RATE_FILTER_S + dt_s)
         self.profile = np.zeros((2, BINS))  # d̂ [m] by stance foot and bin
         self.learned = np.zeros(2, dtype=bool)
-        self._legs = tuple(
-            tuple(j for j in range(2, model.njoints) if model.names[j].endswith(side))
+        # Each leg's first joint below the trunk: after computeCentroidalMomentum, data.h of a
+        # joint is the momentum of the subtree it carries (the whole leg), in its own frame.
+        self._leg_roots = tuple(
+            next(
+                j
+                for j in range(2, model.njoints)
+                if model.parents[j] == 1 and model.names[j].endswith(side)
+            )
             for side in ("_l", "_r")
         )
         self._step: Footstep | None = None
@@ -83,12 +89,11 @@ class MomentumZmpProfile:
 
     def leg_momentum(self, q: np.ndarray, v: np.ndarray, foot: int) -> float:
         """L_y [N·m·s] of the leg of ``foot`` about the whole body's COG (world frame)."""
-        com = pin.centerOfMass(self.model, self.data, q, v)
-        total = 0.0
-        for joint in self._legs[foot]:
-            h = self.data.oMi[joint].act(self.model.inertias[joint] * self.data.v[joint])
-            total += float(h.angular[1] - np.cross(com, h.linear)[1])
-        return total
+        pin.computeCentroidalMomentum(self.model, self.data, q, v)
+        root = self._leg_roots[foot]
+        h = self.data.oMi[root].act(self.data.h[root])  # at the world origin
+        com, linear = self.data.com[0], h.linear
+        return float(h.angular[1] - (com[2] * linear[0] - com[0] * linear[2]))
 
     def observe(self, q: np.ndarray, v: np.ndarray, step: Footstep | None, t_s: float) -> bool:
         """Add the tick at plan time ``t_s`` [s] of ``step`` (None: not stepping), at the
