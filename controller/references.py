@@ -56,8 +56,6 @@ from controller.zmp_track import ZmpTrack
 
 __all__ = ["ReferenceGenerator", "ReferenceInputError", "ReferenceSample", "Support"]
 
-ZmpOffset = Callable[[np.ndarray, list[Footstep]], np.ndarray]
-
 PREVIEW_HORIZON_S = 2.0
 PREVIEW_ZMP_WEIGHT = 1.0
 PREVIEW_JERK_WEIGHT = 1e-7
@@ -150,8 +148,6 @@ class ReferenceGenerator:
         self._tick = 0
         self._phase_index = 0
         self._zmp = ZmpTrack(self._sample_zmp_reference(), self._horizon)
-        self._zmp_offset: ZmpOffset | None = None
-        self._servo_zmp = ZmpTrack(self._sample_zmp_reference(), self._horizon)
 
     @property
     def footsteps(self) -> list[Footstep]:
@@ -184,7 +180,6 @@ class ReferenceGenerator:
         first = upcoming[0].index
         self._plan = replan(self._plan, first, params)
         self._zmp.replace(self._sample_zmp_reference(), self._tick, self._fade_ticks)
-        self._servo_zmp.replace(self._servo_zmp_reference(), self._tick, self._fade_ticks)
         self._phase_index = self._plan.phase_index_at(t_now)
         return self._plan.footsteps[first].t_start_s
 
@@ -199,29 +194,13 @@ class ReferenceGenerator:
             self._phase_index += 1
         phase = phases[self._phase_index]
         sample = self._sample(t_s, phase)
-        self._servo.advance(self._servo_zmp.now(self._tick), self._servo_zmp.ahead(self._tick))
+        self._servo.advance(sample.zmp_ref_m, self._zmp.ahead(self._tick))
         self._tick += 1
         return sample
 
-    def offset_zmp(self, offset: ZmpOffset) -> None:
-        """From this tick on the servo plans the COG for the ZMP reference minus
-        ``offset(t_s, footsteps)`` (K, 2) [m] (the share of the CoP the cart-table model does
-        not contain, `controller.momentum_zmp`), faded in as a replan; the ZMP reference the
-        samples carry, where the CoP should be, is unchanged."""
-        self._zmp_offset = offset
-        self._servo_zmp.replace(self._servo_zmp_reference(), self._tick, self._fade_ticks)
-
-    def _sample_times_s(self) -> np.ndarray:
-        return np.arange(math.ceil(self.duration_s / self.dt_s) + self._horizon + 2) * self.dt_s
-
     def _sample_zmp_reference(self) -> np.ndarray:
-        return self._plan.zmp_reference(self._sample_times_s())
-
-    def _servo_zmp_reference(self) -> np.ndarray:
-        reference = self._sample_zmp_reference()
-        if self._zmp_offset is not None:
-            reference -= self._zmp_offset(self._sample_times_s(), self.footsteps)
-        return reference
+        ticks = math.ceil(self.duration_s / self.dt_s) + self._horizon + 2
+        return self._plan.zmp_reference(np.arange(ticks) * self.dt_s)
 
     def _step_of(self, phase: Phase) -> Footstep | None:
         if phase.step_index < 0:

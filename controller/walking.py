@@ -82,7 +82,6 @@ from controller.kinematics import KNEE_COLUMNS, N_BASE, NominalModel
 from controller.knee_deterrent import KneeMaximaDeterrent
 from controller.lateral_shift import LateralShift
 from controller.messages import JOINT_NAMES, N_JOINTS, SIDES, Command, Measurements
-from controller.momentum_zmp import MomentumZmpProfile
 from controller.references import ReferenceGenerator, ReferenceSample, Support
 from controller.safe_stop import StopPlan
 from controller.settings import ControllerSettings
@@ -184,7 +183,6 @@ class WalkingController:
         self.weight_n = self.nominal.total_mass_kg * GRAVITY_MPS2
         self.velocity_loop = JointVelocityLoop(dt_s, self.gains.inner)
         self.load_transfer = LoadTransferControl(self.gains.load_transfer_rate)
-        self.momentum = MomentumZmpProfile(model, dt_s)
         self.knees = KneeMaximaDeterrent(
             dt_s, 2.0 * gait.t_step_s, self.gains.outer.knee_margin_rad
         )
@@ -288,7 +286,6 @@ class WalkingController:
         est = self.estimator.update(meas, supports, toe_foot, toe_x)
         if self.stop is None and self.stance in _STEPPING:
             self.lateral.update(ref, est.cog_m, est.cog_velocity_mps)
-            self._learn_momentum(ref, est)
         part = partition(supports, self.receiving_foot, self.toe_off)
         basis = constrained_basis(est.kin, part, toe_x)
         tasks, cog_ref = self._tasks(ref, est, basis, meas.t_s - self.t0_s)
@@ -366,14 +363,6 @@ class WalkingController:
                 "stiffening_events": float(len(self.stiffening.events)),
             },
         )
-
-    def _learn_momentum(self, ref: ReferenceSample, est: Estimate) -> None:
-        """Feed the step's angular-momentum profile; re-plan the COG when a step was learned."""
-        assert self.references is not None
-        steps = self.references.footsteps
-        step = steps[ref.step_index] if ref.step_index >= 0 else None
-        if self.momentum.observe(est.q, est.v, step, ref.t_s):
-            self.references.offset_zmp(self.momentum.corrections_m)
 
     def _toe_off_now(self, ref: ReferenceSample, meas: Measurements) -> bool:
         """Whether the rear foot rolls on its toe line at this tick.

@@ -10,12 +10,9 @@ from itertools import product
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pytest
 
 from controller.gait import GaitParameters
-from controller.stance import Stance
-from controller.walking import STANCE_CODES
 from sessions.trial import TrialConfig, run_trial
 
 pytestmark = pytest.mark.slow
@@ -25,16 +22,10 @@ BODY_WEIGHT_N = (DEFAULTS.patient_mass_kg + DEFAULTS.exo_mass_kg) * 9.81  # pati
 
 
 @pytest.fixture(scope="module")
-def patents_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], Path]:
-    """T_step 0.9 s, td 0.09 s, A 0.34 m, step 0.5 m, λ 0.2, 10 strides (the defaults): metrics
-    and the folder holding its recording."""
+def patents_experiment(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """T_step 0.9 s, td 0.09 s, A 0.34 m, step 0.5 m, λ 0.2, 10 strides (the defaults): metrics."""
     out = tmp_path_factory.mktemp("patents-experiment")
-    return run_trial(TrialConfig(scenario="walk", gait=GaitParameters()), out).metrics, out
-
-
-@pytest.fixture(scope="module")
-def patents_experiment(patents_run: tuple[dict[str, Any], Path]) -> dict[str, Any]:
-    return patents_run[0]
+    return run_trial(TrialConfig(scenario="walk", gait=GaitParameters()), out).metrics
 
 
 def test_the_patents_experiment_walks_ten_strides_start_to_stop(
@@ -52,7 +43,7 @@ def test_the_patents_experiment_walks_ten_strides_start_to_stop(
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 4 open: the measured load share of the patent's experiment is 425 N RMS from "
+    reason="issue 4 open: the measured load share of the patent's experiment is 380 N RMS from "
     "α(t) (seed 0; the slow walks 310-322 N): each 0.18 s double stance rocks the total load "
     "between 0.2 and 2.4 body weights (README)",
 )
@@ -60,25 +51,6 @@ def test_the_patents_experiment_transfers_the_load_along_alpha(
     patents_experiment: dict[str, Any],
 ) -> None:
     assert patents_experiment["load_transfer_rms_error_n"] <= 0.15 * BODY_WEIGHT_N
-
-
-def test_the_patents_experiment_keeps_the_stance_cop_off_the_sole_edges(
-    patents_run: tuple[dict[str, Any], Path],
-) -> None:
-    """In single stance, strides 2-9: the stance sole's CoP lies more than 10 cm fore or aft of
-    the sole centre (the usable sole ends at ±10.8 cm) on under 12 % of the ticks; 34 % before
-    the swinging leg's momentum entered the ZMP plan (`controller.momentum_zmp`), 6 % with it."""
-    recording = np.load(patents_run[1] / "recording.npz")
-    t, stance = recording["t_s"], np.rint(recording["stance"]).astype(int)
-    steady = (t > 8.0) & (t < 18.0)
-    offsets = [
-        recording["cop_world_m"][steady & (stance == STANCE_CODES[state]), foot, 0]
-        - recording["sole_position_m"][steady & (stance == STANCE_CODES[state]), foot, 0]
-        for state, foot in ((Stance.SINGLE_LEFT, 0), (Stance.SINGLE_RIGHT, 1))
-    ]
-    offset = np.abs(np.concatenate(offsets))
-    assert len(offset) > 5000
-    assert np.mean(offset > 0.10) < 0.12
 
 
 def test_the_patents_gait_walks_with_a_patient_heavier_than_the_model(tmp_path: Path) -> None:
@@ -95,7 +67,7 @@ def test_the_patents_gait_walks_with_a_patient_heavier_than_the_model(tmp_path: 
 FALLS = {
     (0.7, 0.55, 0.22, 0.04): "falls at 5.2 s (1 stride)",
     (0.7, 0.55, 0.22, 0.10): "falls at 4.2 s (0 strides)",
-    (0.7, 0.55, 0.40, 0.04): "falls at 4.7 s (1 stride)",
+    (0.7, 0.55, 0.40, 0.04): "falls at 4.6 s (1 stride)",
     (0.7, 0.55, 0.40, 0.10): "falls at 4.3 s (0 strides)",
     (1.4, 0.55, 0.22, 0.04): "falls at 4.6 s (0 strides)",
     (1.4, 0.55, 0.22, 0.10): "falls at 4.6 s (0 strides)",
