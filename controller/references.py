@@ -32,6 +32,7 @@ Choices where the patent is vague (and why):
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -50,6 +51,7 @@ from controller.footsteps import (
 )
 from controller.gait import GAIT_RANGES, GaitParameters
 from controller.knee_nominal import step_phase, textbook_knee
+from controller.momentum_plan import SAMPLE_S, MomentumPlanner
 from controller.preview import PreviewGains, PreviewServo, preview_gains
 from controller.swing import SwingTrajectory
 from controller.zmp_track import ZmpTrack
@@ -126,7 +128,9 @@ class ReferenceGenerator:
     """On-line reference generator for one walk from even standing back to even standing.
 
     params: the gait; dt_s: tick [s]; initial_soles_m: (2, 3) [left, right] sole centres at the
-    start [m]; com_height_m: cart-table height z_c [m], also c_z when params.cog_height_m is None.
+    start [m]; com_height_m: cart-table height z_c [m], also c_z when params.cog_height_m is None;
+    momentum: the planner of the multibody share d of the ZMP (`controller.momentum_plan`), or
+    None to plan on the cart-table model alone.
     """
 
     def __init__(
@@ -135,6 +139,7 @@ class ReferenceGenerator:
         dt_s: float,
         initial_soles_m: np.ndarray,
         com_height_m: float,
+        momentum: MomentumPlanner | None = None,
     ) -> None:
         _check_inputs(dt_s, initial_soles_m, com_height_m)
         self.dt_s = float(dt_s)
@@ -148,6 +153,10 @@ class ReferenceGenerator:
         self._tick = 0
         self._phase_index = 0
         self._zmp = ZmpTrack(self._sample_zmp_reference(), self._horizon)
+        self._momentum = momentum
+        self._servo_zmp = self._zmp
+        if momentum is not None:
+            self._servo_zmp = ZmpTrack(self._servo_zmp_reference(), self._horizon)
 
     @property
     def footsteps(self) -> list[Footstep]:
@@ -181,6 +190,8 @@ class ReferenceGenerator:
         self._plan = replan(self._plan, first, params)
         self._zmp.replace(self._sample_zmp_reference(), self._tick, self._fade_ticks)
         self._phase_index = self._plan.phase_index_at(t_now)
+        if self._momentum is not None:
+            self._servo_zmp.replace(self._servo_zmp_reference(), self._tick, self._fade_ticks)
         return self._plan.footsteps[first].t_start_s
 
     def step(self) -> ReferenceSample:
@@ -192,15 +203,49 @@ class ReferenceGenerator:
             and phases[self._phase_index + 1].t_start_s <= t_s + TIME_TOLERANCE_S
         ):
             self._phase_index += 1
-        phase = phases[self._phase_index]
-        sample = self._sample(t_s, phase)
-        self._servo.advance(sample.zmp_ref_m, self._zmp.ahead(self._tick))
-        self._tick += 1
+        sample = self._sample(t_s, phases[self._phase_index])
+        self._advance()
         return sample
 
+    def _advance(self) -> None:
+        """One tick of the preview servo."""
+        self._servo.advance(self._servo_zmp.now(self._tick), self._servo_zmp.ahead(self._tick))
+        self._tick += 1
+
+    def _sample_times_s(self) -> np.ndarray:
+        return np.arange(math.ceil(self.duration_s / self.dt_s) + self._horizon + 2) * self.dt_s
+
     def _sample_zmp_reference(self) -> np.ndarray:
-        ticks = math.ceil(self.duration_s / self.dt_s) + self._horizon + 2
-        return self._plan.zmp_reference(np.arange(ticks) * self.dt_s)
+        return self._plan.zmp_reference(self._sample_times_s())
+
+    def _servo_zmp_reference(self) -> np.ndarray:
+        """The ZMP reference the servo plans the COG for, p_ref - d (K, 2) [m], d from now on
+        (Kajita's second pass): the samples keep p_ref, where the CoP should be."""
+        assert self._momentum is not None
+        first = self._first_pass()
+        every = max(round(SAMPLE_S / self.dt_s), 1)
+        postures = []
+        while not first.finished:
+            if (first._tick - self._tick) % every == 0:
+                postures.append(first.step())
+            else:
+                first._advance()
+        offsets = self._momentum.offsets_m(postures, every * self.dt_s)
+        planned_s = np.array([posture.t_s for posture in postures])
+        times_s = self._sample_times_s()
+        reference = self._sample_zmp_reference()
+        for axis in range(2):
+            reference[:, axis] -= np.interp(times_s, planned_s, offsets[:, axis], 0.0, 0.0)
+        return reference
+
+    def _first_pass(self) -> ReferenceGenerator:
+        """A copy of this generator from now on that plans on p_ref alone (Kajita's first)."""
+        first = copy.copy(self)
+        first._servo = copy.deepcopy(self._servo)
+        first._zmp = copy.copy(self._zmp)
+        first._servo_zmp = first._zmp
+        first._momentum = None
+        return first
 
     def _step_of(self, phase: Phase) -> Footstep | None:
         if phase.step_index < 0:

@@ -82,6 +82,7 @@ from controller.kinematics import KNEE_COLUMNS, N_BASE, NominalModel
 from controller.knee_deterrent import KneeMaximaDeterrent
 from controller.lateral_shift import LateralShift
 from controller.messages import JOINT_NAMES, N_JOINTS, SIDES, Command, Measurements
+from controller.momentum_plan import MomentumPlanner
 from controller.references import ReferenceGenerator, ReferenceSample, Support
 from controller.safe_stop import StopPlan
 from controller.settings import ControllerSettings
@@ -125,6 +126,7 @@ class WalkingGains:
     outer: OuterLoopGains = field(default_factory=OuterLoopGains)
     inner: InnerLoopGains = field(default_factory=InnerLoopGains)
     load_transfer_rate: float = 0.002
+    plan_momentum: bool = True  # plan the COG for the multibody ZMP (`controller.momentum_plan`)
 
 
 def knee_row_activation(knee_flexion_rad: np.ndarray) -> np.ndarray:
@@ -236,8 +238,9 @@ class WalkingController:
         soles, com = np.asarray(meas.foot_position_m), np.asarray(meas.com_position_m)
         return self.stop.sample(meas.t_s, self.stance, soles, com)
 
-    def _plan(self, joint_angle_rad: np.ndarray, soles_world_m: np.ndarray):
-        """The walk's reference generator from a standing posture, and its pendulum height."""
+    def _plan(self, joint_angle_rad: np.ndarray, soles_world_m: np.ndarray, momentum: bool):
+        """The walk's reference generator from a standing posture, and its pendulum height;
+        ``momentum``: with the planned angular momentum in its COG plan (if the gains say so)."""
         q0 = self.nominal.configuration(np.zeros(3), np.eye(3), joint_angle_rad)
         soles = self.nominal.sole_placements(q0)
         com0 = pin.centerOfMass(self.nominal.model, self.nominal.data, q0)
@@ -247,11 +250,14 @@ class WalkingController:
         gait = self.gait
         if gait.cog_height_m is None:
             gait = gait.model_copy(update={"cog_height_m": z_c})
-        return ReferenceGenerator(gait, self.dt_s, soles_world_m, z_c), z_c
+        planner = None
+        if momentum and self.gains.plan_momentum:
+            planner = MomentumPlanner(self.nominal.model, joint_angle_rad)
+        return ReferenceGenerator(gait, self.dt_s, soles_world_m, z_c, planner), z_c
 
     def planned_duration_s(self, q0: np.ndarray) -> float:
         """Duration [s] of the planned walk from the standing configuration q0 [nq]."""
-        return self._plan(q0[7:], self.nominal.sole_positions_m(q0))[0].duration_s
+        return self._plan(q0[7:], self.nominal.sole_positions_m(q0), False)[0].duration_s
 
     def progress_labels(self) -> tuple[str | None, str | None]:
         """(stride, phase) for progress displays."""
@@ -264,7 +270,7 @@ class WalkingController:
 
     def _start(self, meas: Measurements) -> None:
         soles_world = np.asarray(meas.foot_position_m, dtype=float)
-        self.references, z_c = self._plan(np.asarray(meas.joint_angle_rad), soles_world)
+        self.references, z_c = self._plan(np.asarray(meas.joint_angle_rad), soles_world, True)
         self.estimator = Estimator(self.nominal, self.dt_s, z_c)
         self.lateral = LateralShift(self.dt_s, math.sqrt(GRAVITY_MPS2 / z_c))
         est = self.estimator.reset(meas)

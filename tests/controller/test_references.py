@@ -200,9 +200,11 @@ def test_trunk_lean_load_share_and_phase_fields(walk) -> None:
     assert np.all(np.diff(indices) >= 0)
 
 
-def _assert_no_jumps(samples: list[ReferenceSample]) -> None:
-    """Every position agrees with its rate (trapezoid rule) and no rate jumps between ticks."""
+def _assert_no_jumps(samples: list[ReferenceSample], **limits: float) -> None:
+    """Every position agrees with its rate (trapezoid rule) and no rate jumps between ticks;
+    ``limits`` replace bounds of `SIGNALS_WITH_RATES` by the rate's name."""
     for position_name, rate_name, rate_change_limit in SIGNALS_WITH_RATES:
+        rate_change_limit = limits.get(rate_name, rate_change_limit)
         position, rate = _stack(samples, position_name), _stack(samples, rate_name)
         predicted = DT * 0.5 * (rate[1:] + rate[:-1])
         assert np.abs(np.diff(position, axis=0) - predicted).max() < 1e-5, position_name
