@@ -21,8 +21,9 @@ at least `KNEE_MIN_RAD` flexed. Without the knee rows the swing knee snaps strai
 touchdown (its reach is hypersensitive to the pelvis height there: 1 cm moves the knee 0.3 rad),
 a 0.8 m spike in d that the real controller, whose knee rows keep the knee bent, never makes.
 With them the planned d correlates 0.85 with the d measured on a run without it (patent's gait,
-seed 0; 0.37 at knee weight 0.02). The price is a posture that gives way on the COG height (by
-about 3 cm) and, around touchdown, on the soles: the motion is a model of the walk, not its plan.
+seed 0; 0.37 at knee weight 0.02). The price is a posture that gives way on the COG height (it
+stands about 3 cm higher) and, around touchdown, on the soles (up to 3 cm): the motion is a
+model of the walk, not its plan.
 
 Sideways, d_y = L̇_x / (m·g) is left out: the planned one correlates only 0.44 with the measured
 one, and with it two of the short-step corners (step 0.2 m, A 0.40 m, h_z 0.10 m, at T_step 0.7 and

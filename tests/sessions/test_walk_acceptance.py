@@ -10,9 +10,12 @@ from itertools import product
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from controller.gait import GaitParameters
+from controller.stance import Stance
+from controller.walking import STANCE_CODES
 from sessions.trial import TrialConfig, run_trial
 
 pytestmark = pytest.mark.slow
@@ -22,10 +25,16 @@ BODY_WEIGHT_N = (DEFAULTS.patient_mass_kg + DEFAULTS.exo_mass_kg) * 9.81  # pati
 
 
 @pytest.fixture(scope="module")
-def patents_experiment(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
-    """T_step 0.9 s, td 0.09 s, A 0.34 m, step 0.5 m, λ 0.2, 10 strides (the defaults): metrics."""
+def patents_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], Path]:
+    """T_step 0.9 s, td 0.09 s, A 0.34 m, step 0.5 m, λ 0.2, 10 strides (the defaults): metrics
+    and the folder holding its recording."""
     out = tmp_path_factory.mktemp("patents-experiment")
-    return run_trial(TrialConfig(scenario="walk", gait=GaitParameters()), out).metrics
+    return run_trial(TrialConfig(scenario="walk", gait=GaitParameters()), out).metrics, out
+
+
+@pytest.fixture(scope="module")
+def patents_experiment(patents_run: tuple[dict[str, Any], Path]) -> dict[str, Any]:
+    return patents_run[0]
 
 
 def test_the_patents_experiment_walks_ten_strides_start_to_stop(
@@ -43,14 +52,47 @@ def test_the_patents_experiment_walks_ten_strides_start_to_stop(
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 4 open: the measured load share of the patent's experiment is 380 N RMS from "
-    "α(t) (seed 0; the slow walks 310-322 N): each 0.18 s double stance rocks the total load "
-    "between 0.2 and 2.4 body weights (README)",
+    reason="issue 4 open: the measured load share of the patent's experiment is 412 N RMS from "
+    "α(t) (seed 0; 391-447 N at seeds 1-4): each 0.18 s double stance rocks the total load "
+    "between 0.2 and 2.3 body weights (README)",
 )
 def test_the_patents_experiment_transfers_the_load_along_alpha(
     patents_experiment: dict[str, Any],
 ) -> None:
     assert patents_experiment["load_transfer_rms_error_n"] <= 0.15 * BODY_WEIGHT_N
+
+
+def test_the_patents_experiment_keeps_the_stance_cop_off_the_sole_edges(
+    patents_run: tuple[dict[str, Any], Path],
+) -> None:
+    """In single stance, strides 2-9: the stance sole's CoP lies more than 10 cm fore or aft of
+    the sole centre (the usable sole ends at ±10.8 cm) on under 10 % of the ticks: 34 % before
+    the planned angular momentum entered the COG plan (`controller.momentum_plan`), 3-5 % with
+    it (seeds 0-4)."""
+    recording = np.load(patents_run[1] / "recording.npz")
+    t, stance = recording["t_s"], np.rint(recording["stance"]).astype(int)
+    steady = (t > 8.0) & (t < 18.0)
+    offsets = [
+        recording["cop_world_m"][steady & (stance == STANCE_CODES[state]), foot, 0]
+        - recording["sole_position_m"][steady & (stance == STANCE_CODES[state]), foot, 0]
+        for state, foot in ((Stance.SINGLE_LEFT, 0), (Stance.SINGLE_RIGHT, 1))
+    ]
+    offset = np.abs(np.concatenate(offsets))
+    assert len(offset) > 5000
+    assert np.mean(offset > 0.10) < 0.10
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4])
+def test_the_patents_experiment_meets_its_bounds_at_other_seeds(seed: int, tmp_path: Path) -> None:
+    """The sensor noise and the plant's random draws of seeds 1-4: COG RMS 12.4, 9.0, 9.1, 13.1
+    mm and slip 8.4, 3.5, 3.8, 3.1 mm (measured); up to 20.2 mm and 23.9 mm before the planned
+    angular momentum."""
+    m = run_trial(TrialConfig(scenario="walk", gait=GaitParameters(), seed=seed), tmp_path).metrics
+    assert not m["fell"], f"fell at {m['fall_time_s']} s: {m['fall_reason']}"
+    assert m["strides_completed"] == 10
+    assert m["cog_tracking_rms_m"] <= 0.02
+    assert m["foot_slip_max_m"] <= 0.01
+    assert m["torque_limit_violations"] == 0
 
 
 def test_the_patents_gait_walks_with_a_patient_heavier_than_the_model(tmp_path: Path) -> None:
@@ -65,14 +107,14 @@ def test_the_patents_gait_walks_with_a_patient_heavier_than_the_model(tmp_path: 
 # The corners of T_step 0.7-1.4 s, step 0.2-0.55 m, A 0.22-0.40 m, h_z 0.04-0.10 m that fall,
 # with what was measured (fall time, strides completed of 2).
 FALLS = {
-    (0.7, 0.55, 0.22, 0.04): "falls at 5.2 s (1 stride)",
-    (0.7, 0.55, 0.22, 0.10): "falls at 4.2 s (0 strides)",
-    (0.7, 0.55, 0.40, 0.04): "falls at 4.6 s (1 stride)",
-    (0.7, 0.55, 0.40, 0.10): "falls at 4.3 s (0 strides)",
+    (0.7, 0.55, 0.22, 0.04): "falls at 4.6 s (0 strides)",
+    (0.7, 0.55, 0.22, 0.10): "falls at 4.4 s (0 strides)",
+    (0.7, 0.55, 0.40, 0.04): "falls at 5.0 s (1 stride)",
+    (0.7, 0.55, 0.40, 0.10): "falls at 4.4 s (0 strides)",
     (1.4, 0.55, 0.22, 0.04): "falls at 4.6 s (0 strides)",
     (1.4, 0.55, 0.22, 0.10): "falls at 4.6 s (0 strides)",
-    (1.4, 0.55, 0.40, 0.04): "falls at 4.3 s (0 strides)",
-    (1.4, 0.55, 0.40, 0.10): "falls at 4.4 s (0 strides)",
+    (1.4, 0.55, 0.40, 0.04): "falls at 4.4 s (0 strides)",
+    (1.4, 0.55, 0.40, 0.10): "falls at 4.5 s (0 strides)",
 }
 CORNERS = [
     pytest.param(
