@@ -26,6 +26,10 @@ Choices where the patent is vague (and why):
   the trunk lean also rises from 0 (upright standing) to δ over the initial rest.
 - The knee nominal is blended from 0 (straight) over the first step and back to 0 over the last
   one, with a smootherstep weight; its phase follows `knee_nominal.step_phase`.
+- Given a `MomentumPlanner`, the servo plans the COG for p_ref - d, d the CoP shift of the
+  planned motion's angular momentum (Kajita et al. 2003's second pass, `controller.momentum_plan`):
+  at construction, and from the current state at each `request`, a copy of the generator runs
+  the rest of the walk on p_ref alone, and its references give d. The samples keep p_ref.
 
 `step()` returns the sample of the current tick (the first call: t = 0) and then advances.
 """

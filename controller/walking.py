@@ -2,8 +2,9 @@
 
 Per tick, in a fixed order:
 
-1. reference generation (blocks 18/31): `ReferenceGenerator.step()`, shifted sideways after the
-   body's slow lateral drift (`controller.lateral_shift`);
+1. reference generation (blocks 18/31): `ReferenceGenerator.step()`, its COG planned for the
+   angular momentum of the planned motion (`controller.momentum_plan`, computed once, at the
+   first tick), shifted sideways after the body's slow lateral drift (`controller.lateral_shift`);
 2. stance state machine ([0081]) on planned timing and measured touchdown / lift-off;
 3. estimator (block 32) from `Measurements` and the nominal model only;
 4. the Jacobians of the Cartesian tasks with respect to the phase's independent joints
