@@ -93,10 +93,9 @@ class MomentumPlanner:
         guess = pin.neutral(model)
         guess[7:] = standing_joints_rad
         for knee in _KNEE_Q:
-            bend = max(INITIAL_KNEE_BEND_RAD - guess[knee], 0.0)
-            guess[knee] += bend
-            guess[knee - 1] -= bend / 2  # hip flexion and ankle dorsiflexion keep the sole flat
-            guess[knee + 1] -= bend / 2  # and the trunk upright
+            guess[knee] = max(guess[knee], INITIAL_KNEE_BEND_RAD)
+            guess[knee - 1] -= guess[knee] / 2  # hip flexion and ankle dorsiflexion keep the
+            guess[knee + 1] -= guess[knee] / 2  # sole flat and the trunk upright
         self._solved_t_s = np.zeros(1)  # plan times [s] of the last solve's postures
         self._solved = [guess]  # and their configurations
         self._weights = np.ones(20)
