@@ -118,6 +118,10 @@ def test_a_change_mid_step_replans_d_without_jumps(body) -> None:
     samples += _walk(generator)
     _assert_no_jumps(samples, cog_acceleration_mps2=200.0)
     zmp = _cart_table_zmp(samples)
+    # The new steps are planned with their own d: the COG's cart-table ZMP leaves p_ref there.
+    new_steps = np.array([s.t_s >= step.t_land_s + 0.5 and s.swing_foot >= 0 for s in samples])
+    offset_from_reference = zmp[new_steps, 0] - _stack(samples, "zmp_ref_m")[new_steps, 0]
+    assert np.abs(offset_from_reference).max() > 0.03
     for k, sample in enumerate(samples):
         if sample.swing_foot >= 0:
             offset = np.abs(zmp[k] - sample.sole_m[1 - sample.swing_foot, :2])
