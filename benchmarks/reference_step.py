@@ -19,6 +19,7 @@ import time
 import numpy as np
 
 from controller.gait import GaitParameters
+from controller.kinematics import NominalModel
 from controller.momentum_plan import MomentumPlanner
 from controller.references import ReferenceGenerator
 from sim.body import build_body
@@ -51,6 +52,7 @@ def main() -> None:
     args = parser.parse_args()
     gait = GaitParameters(strides=args.strides)
     body = build_body()
+    nominal = NominalModel(body.model)
     standing = body.neutral_standing()[7:]
     cases = [
         (f"{walk}{momentum}", change_at_s, momentum != "")
@@ -59,7 +61,7 @@ def main() -> None:
     ]
     for label, change_at_s, planned in cases:
         start = time.perf_counter()
-        planner = MomentumPlanner(body.model, standing) if planned else None
+        planner = MomentumPlanner(nominal, standing) if planned else None
         generator = ReferenceGenerator(gait, args.dt, SOLES_M, COM_HEIGHT_M, planner)
         built_ms = (time.perf_counter() - start) * 1e3
         ticks_us, request_ms = _time_walk(generator, change_at_s)

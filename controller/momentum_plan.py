@@ -42,8 +42,8 @@ from typing import Protocol
 import numpy as np
 import pinocchio as pin
 
-from controller.kinematics import KNEE_COLUMNS
-from controller.messages import FOOT_NAMES
+from controller.kinematics import KNEE_COLUMNS, NominalModel
+from controller.preview import GRAVITY_MPS2
 
 SAMPLE_S = 0.005  # spacing of the planned postures [s]
 SMOOTHING_S = 0.025  # width of the moving average over d [s]
@@ -55,7 +55,6 @@ MAX_ITERATIONS = 8
 FIRST_ITERATIONS = 50
 STEP_TOLERANCE = 1e-4  # largest joint change [rad or m] that ends the iterations (d within 0.3 mm)
 REGULARISATION = 1e-8
-GRAVITY_MPS2 = 9.81
 _KNEE_Q = tuple(c + 1 for c in KNEE_COLUMNS)  # knee indices in q (the base takes 7, not 6)
 
 
@@ -81,16 +80,17 @@ class PlannedPosture(Protocol):
 class MomentumPlanner:
     """Turns planned references into d, the CoP shift of the planned angular momentum [m].
 
-    model: the controller's nominal model (free flyer + 12 leg joints); standing_joints_rad:
-    (12,) the posture the walk starts from (the first guess of the inverse kinematics).
+    nominal: the controller's nominal model (its `pin.Data` is not used: the planner keeps its
+    own); standing_joints_rad: (12,) the posture the walk starts from (the first guess of the
+    inverse kinematics).
     """
 
-    def __init__(self, model: pin.Model, standing_joints_rad: np.ndarray) -> None:
-        self.model = model
-        self.data = model.createData()
-        self.weight_n = float(sum(i.mass for i in model.inertias)) * GRAVITY_MPS2
-        self.soles = tuple(model.getFrameId(f"{name}_sole") for name in FOOT_NAMES)
-        guess = pin.neutral(model)
+    def __init__(self, nominal: NominalModel, standing_joints_rad: np.ndarray) -> None:
+        self.model = nominal.model
+        self.data = self.model.createData()
+        self.weight_n = nominal.total_mass_kg * GRAVITY_MPS2
+        self.soles = nominal.sole_frames
+        guess = pin.neutral(self.model)
         guess[7:] = standing_joints_rad
         for knee in _KNEE_Q:
             guess[knee] = max(guess[knee], INITIAL_KNEE_BEND_RAD)

@@ -253,7 +253,7 @@ class WalkingController:
             gait = gait.model_copy(update={"cog_height_m": z_c})
         planner = None
         if momentum and self.gains.plan_momentum:
-            planner = MomentumPlanner(self.nominal.model, joint_angle_rad)
+            planner = MomentumPlanner(self.nominal, joint_angle_rad)
         return ReferenceGenerator(gait, self.dt_s, soles_world_m, z_c, planner), z_c
 
     def planned_duration_s(self, q0: np.ndarray) -> float:

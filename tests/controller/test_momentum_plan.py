@@ -27,7 +27,7 @@ def body() -> BodyModel:
 
 
 def _planner(body: BodyModel) -> MomentumPlanner:
-    return MomentumPlanner(body.model, body.neutral_standing()[7:])
+    return MomentumPlanner(NominalModel(body.model), body.neutral_standing()[7:])
 
 
 def _generator(body: BodyModel, gait: GaitParameters, planner: MomentumPlanner | None):
