@@ -34,7 +34,7 @@ import pinocchio as pin
 from scipy.stats import beta, qmc
 
 from controller.estimator import GRAVITY_MPS2
-from controller.gait import SLOW_REHABILITATION_GAIT, GaitParameters
+from controller.gait import GaitParameters
 from sessions.perturbations import MismatchSpec
 from sessions.trial import PushSpec, TrialConfig, TrialError, run_trial
 from sim.body import build_body
@@ -50,7 +50,7 @@ DIRECTIONS = {
 SURVIVAL_QUANTILE = 0.95
 CONFIDENCE = 0.95
 INITIAL_REST_S = 2.0  # the walk's plan starts with this rest (controller.references) [s]
-SLOW_GAIT = SLOW_REHABILITATION_GAIT.model_copy(update={"strides": 2})
+CAMPAIGN_GAIT = GaitParameters(strides=2)  # the patent's experiment (issue 6), 2 strides
 
 
 class CampaignError(RuntimeError):
@@ -64,7 +64,7 @@ class CampaignConfig:
     pushes: int = 40
     mismatch: int = 20
     faults: int = 7
-    gait: GaitParameters = SLOW_GAIT
+    gait: GaitParameters = CAMPAIGN_GAIT
     max_impulse_ns: float = 60.0
     fixed_impulse_ns: float | None = None
     duration_s: float | None = None  # cut every walk this short (tests) [s]

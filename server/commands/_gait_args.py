@@ -16,6 +16,7 @@ from controller.gait import GAIT_RANGES, GaitParameters
 from controller.parameters import problems
 from server.cli import CliError
 
+PATENT_GAIT = GaitParameters()
 GAIT_FLAGS: dict[str, tuple[str, str]] = {
     "t_step_s": ("--t-step", "S"),
     "td_s": ("--td", "S"),
@@ -44,12 +45,17 @@ def _parser_of(field: str) -> Callable[[str], float | int]:
     return parse
 
 
-def add_gait_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add the gait flags (--t-step, --td, ..., --strides) to a command's parser."""
-    group = parser.add_argument_group("gait parameters (defaults: the patent's experiment)")
+def add_gait_arguments(
+    parser: argparse.ArgumentParser,
+    defaults: GaitParameters = PATENT_GAIT,
+    named: str = "the patent's experiment",
+) -> None:
+    """Add the gait flags (--t-step, --td, ..., --strides) to a command's parser; the help shows
+    the values of ``defaults`` (called ``named``), which the command uses for flags left out."""
+    group = parser.add_argument_group(f"gait parameters (defaults: {named})")
     for field, (flag, metavar) in GAIT_FLAGS.items():
         valid = GAIT_RANGES[field]
-        default = GaitParameters.model_fields[field].default
+        default = getattr(defaults, field)
         shown = "from the body" if default is None else f"{default:g} {valid.unit}".rstrip()
         group.add_argument(
             flag,

@@ -5,8 +5,8 @@ distributed cluster (``--scheduler tcp://HOST:PORT``), shows progress on stderr,
 ``DIR``: ``summary.json`` (every figure and every trial's outcome), ``summary.txt`` (the table)
 and the plots ``pushes.png`` (impulse against stride phase per direction, survived or fell, with
 the capture-point bound), ``fall_rates.png`` (with the 95 % upper bounds) and
-``mismatch_samples.png``. The walks use the slow gait that walks today (T_step 1.0 s, td 0.12 s,
-A 0.28 m, step 0.25 m, h_z 0.05 m, 2 strides); the gait flags change it.
+``mismatch_samples.png``. The walks use the patent's gait (T_step 0.9 s, td 0.09 s, A 0.34 m,
+step 0.5 m, h_z 0.06 m), 2 strides, the gait of issue 6's acceptance; the gait flags change it.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from controller.parameters import problems
 from server.cli import CliError
 from server.commands._gait_args import GAIT_FLAGS, add_gait_arguments
 from sessions.robustness import (
-    SLOW_GAIT,
+    CAMPAIGN_GAIT,
     CampaignConfig,
     CampaignError,
     TrialOutcome,
@@ -89,7 +89,7 @@ def _progress(done: int, total: int, outcome: TrialOutcome) -> None:
 def run(args: argparse.Namespace) -> int:
     given = {f: getattr(args, f) for f in GAIT_FLAGS if getattr(args, f) is not None}
     try:
-        gait = GaitParameters(**(SLOW_GAIT.model_dump() | given))
+        gait = GaitParameters(**(CAMPAIGN_GAIT.model_dump() | given))
     except ValidationError as exc:
         message = problems(exc)[0].message
         for field in sorted(GAIT_FLAGS, key=len, reverse=True):
@@ -191,5 +191,5 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="N",
         help="random seed of the campaign; default 0",
     )
-    add_gait_arguments(parser)  # its help shows the patent's defaults; unset flags keep SLOW_GAIT
+    add_gait_arguments(parser, CAMPAIGN_GAIT, "the patent's experiment, 2 strides")
     parser.set_defaults(func=run)
