@@ -50,6 +50,7 @@ _POORLY_RECONSTRUCTED = np.array([name.startswith(("ankle", "hip_z")) for name i
 
 @dataclass(frozen=True)
 class InnerLoopGains:
+    # 20 /s and 75 /s²: at 40 /s and 300 /s² sensors 4-5 ms late made the patent's gait fall
     kv_per_s: float = 20.0
     ki_per_s2: float = 75.0
     swing_gain_factor: float = 2.0  # the light swing leg tracks with this multiple of Kv, Ki

@@ -16,6 +16,7 @@ import pytest
 from controller.gait import GaitParameters
 from controller.stance import Stance
 from controller.walking import STANCE_CODES
+from sessions.perturbations import MismatchSpec
 from sessions.trial import TrialConfig, run_trial
 
 pytestmark = pytest.mark.slow
@@ -102,6 +103,22 @@ def test_the_patents_gait_walks_with_a_patient_heavier_than_the_model(tmp_path: 
     assert not m["fell"], f"fell at {m['fall_time_s']} s: {m['fall_reason']}"
     assert m["strides_completed"] == 3
     assert m["cog_tracking_rms_m"] <= 0.02
+
+
+def test_the_patents_gait_walks_with_every_sensor_five_ms_late(tmp_path: Path) -> None:
+    """Encoders, load cells and the rest read 5 ms late (the campaign's largest delay), 2
+    strides: with the inner loop at Kv 40 /s, Ki 300 /s² it fell at 5.6 s (4 ms: 7.0 s); at
+    Kv 20 /s, Ki 75 /s² it walks with COG RMS 7.9 mm (measured)."""
+    config = TrialConfig(
+        scenario="walk",
+        gait=GaitParameters(strides=2),
+        mismatch=MismatchSpec(sensor_delay_s=0.005),
+    )
+    m = run_trial(config, tmp_path).metrics
+    assert not m["fell"], f"fell at {m['fall_time_s']} s: {m['fall_reason']}"
+    assert m["strides_completed"] == 2
+    assert m["cog_tracking_rms_m"] <= 0.02
+    assert m["foot_slip_max_m"] <= 0.01
 
 
 # The corners of T_step 0.7-1.4 s, step 0.2-0.55 m, A 0.22-0.40 m, h_z 0.04-0.10 m that fall,
