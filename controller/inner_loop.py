@@ -50,9 +50,8 @@ _POORLY_RECONSTRUCTED = np.array([name.startswith(("ankle", "hip_z")) for name i
 
 @dataclass(frozen=True)
 class InnerLoopGains:
-    # 20 /s and 75 /s²: at 40 /s and 300 /s² sensors 4-5 ms late made the patent's gait fall
-    kv_per_s: float = 20.0
-    ki_per_s2: float = 75.0
+    kv_per_s: float = 40.0
+    ki_per_s2: float = 300.0
     swing_gain_factor: float = 2.0  # the light swing leg tracks with this multiple of Kv, Ki
     integral_limit_rad_s: float = 0.5  # bound of the integrated velocity error [rad/s·s]
     feedforward_filter_s: float = 0.02  # time constant of the θ̈_ff derivative filter [s]
