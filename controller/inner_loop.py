@@ -182,21 +182,24 @@ def _per_joint(joints: tuple[int, ...], subset: tuple[int, ...], value: float) -
 
 
 def dependent_damping(
-    basis: ConstrainedBasis, gains: InnerLoopGains, joint_velocity_ref: np.ndarray, v: np.ndarray
+    basis: ConstrainedBasis, gains: InnerLoopGains, joint_velocity_demand: np.ndarray, v: np.ndarray
 ) -> np.ndarray:
-    """Torque (12,) [N·m] damping the dependent joints towards their reference rates.
+    """Torque (12,) [N·m] damping the dependent joints towards their demanded rates.
 
-    ``joint_velocity_ref`` (12,) holds θ̇_ind_ref on the independent joints and J_θdep θ̇_ind_ref
-    on the dependent ones.
+    ``joint_velocity_demand`` (12,) holds what sum block 23 asks of the independent joints,
+    θ̇_ind_ref + θ̇_patient, and J_θdep times it on the dependent ones. With θ̇_ind_ref alone the
+    damping resisted every motion the admittance let the patient make: a standing ankle pushed
+    at Y = 0.01 rad/(s·N·m) followed 88-90 % of its admittance velocity, 93-97 % with it.
 
-    While both soles stay flat the dependent rates already equal J_θdep θ̇_ind and this term is
-    zero; it holds the closed chain together when a foot rolls or unloads unexpectedly, which
-    pure torque control of the dependent joints (the patent's idealisation) would not.
+    While the independent joints move as demanded and the soles stay flat, the dependent rates
+    already equal J_θdep times that and this term is zero; it holds the closed chain together
+    when a foot rolls or unloads unexpectedly, which pure torque control of the dependent joints
+    (the patent's idealisation) would not.
     """
     tau = np.zeros(N_JOINTS)
     part = basis.partition
     if part.dependent:
-        wanted = joint_velocity_ref[part.dependent_joints]
+        wanted = joint_velocity_demand[part.dependent_joints]
         measured = v[part.dependent_columns[N_BASE:]]
         tau[part.dependent_joints] = gains.dependent_damping_nms * (wanted - measured)
     return tau

@@ -30,13 +30,12 @@ ONSET_S = 1.0  # the patient starts pushing (after the controller's 1 s start bl
 WINDOW = slice(1500, 2000)  # [1.5 s, 2.0 s): the velocity loop has settled on the admittance
 # rad/(s·N·m): the admittance yields while walking only to the τ_EMG beyond the torque the
 # planned motion needs (`controller.admittance`); yielding to all of τ_EMG the 10-stride
-# hemiparetic walk fell from Y = 0.002 (7.0 s, seed 1). Measured patient_work_fraction, seeds
-# 1 / 2 / 3: 0.271 / 0.269 / 0.263 at Y = 0, 0.290 / 0.282 / 0.295 at 0.003 (the patient's
-# positive work 545 J / 564 J at seed 1), 0.274 / 0.285 / 0.275 at 0.005, all walking; at
-# 0.0075 seed 1 falls at 4.7 s, at 0.01 at 4.2 s. 0.005 walks but its gain at seed 1 (0.003) is
-# within the spread of Y = 0 over seeds, so the growth is asserted at 0.003.
+# hemiparetic walk fell from Y = 0.002 (7.0 s, seed 1). Measured patient_work_fraction
+# (2026-12-22), seeds 1 / 2 / 3: 0.246 / 0.246 / 0.240 at Y = 0, 0.281 / 0.263 / 0.254 at 0.003
+# (the patient's positive work 440 J / 486 J at seed 1), 0.276 / 0.266 at 0.005 (seeds 1, 2),
+# all walking.
 MODERATE_Y = 0.003
-WORK_SHARE_GAIN = 0.01  # asserted growth of the work fraction; measured 0.013-0.032
+WORK_SHARE_GAIN = 0.01  # asserted growth of the work fraction; measured 0.013-0.035
 PUSHING_JOINT = "ankle_y_l"
 PUSH_NM = 20.0
 
@@ -89,7 +88,9 @@ def test_standing_joint_moves_at_the_admittance_velocity_and_is_stiff_at_y_0(tmp
     expected = min((p[j] for p in predictions), key=lambda p: abs(p - admitted.mean()))
     assert abs(expected) > 0.3 * y * PUSH_NM  # the pair of feet shares it, but it is there
     assert admitted.mean() == pytest.approx(expected, rel=0.10)
-    assert relative.mean() == pytest.approx(expected, rel=0.10)
+    # Measured 0.1 % off; 4.9 % while the dependent joints were damped toward θ̇_ind_ref alone
+    # (`controller.inner_loop.dependent_damping`), against the admitted motion.
+    assert relative.mean() == pytest.approx(expected, rel=0.03)
     emg = compliant["meas_emg_torque_nm"][WINDOW, j]
     assert emg.mean() == pytest.approx(PUSH_NM, rel=0.10)
 
