@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from enum import Enum
 from typing import Protocol
 
@@ -78,6 +78,13 @@ _STOP_TRIGGERS = (
     Trigger.WATCHDOG,
     Trigger.STOP,
 )
+
+
+def _finite(meas: Measurements) -> bool:
+    """Whether every channel of the reading is finite."""
+    return all(
+        np.isfinite(np.asarray(getattr(meas, f.name), dtype=float)).all() for f in fields(meas)
+    )
 
 
 def transition(state: SafetyState, trigger: Trigger) -> SafetyState:
@@ -240,6 +247,16 @@ class Supervisor:
         if self.state is SafetyState.NORMAL:
             return stride, phase
         return stride, f"{phase or ''} [{self.state.value}]".strip()
+
+    # -- before the first tick ------------------------------------------------------------
+
+    def prepare(self, meas: Measurements) -> None:
+        """Let the controller plan from the standing reading ``meas`` before the first tick, so
+        the watchdog times ticks, not the planning; a reading with a non-finite value is left to
+        the first tick, whose checks replace it before the controller plans from it."""
+        prepare = getattr(self.controller, "prepare", None)
+        if callable(prepare) and _finite(meas):
+            prepare(meas)
 
     # -- the tick ---------------------------------------------------------------------------
 

@@ -3,8 +3,9 @@
 Per tick, in a fixed order:
 
 1. reference generation (blocks 18/31): `ReferenceGenerator.step()`, its COG planned for the
-   angular momentum of the planned motion (`controller.momentum_plan`, computed once, at the
-   first tick), shifted sideways after the body's slow lateral drift (`controller.lateral_shift`);
+   angular momentum of the planned motion (`controller.momentum_plan`, computed once, in
+   `prepare` before the first tick), shifted sideways after the body's slow lateral drift
+   (`controller.lateral_shift`);
 2. stance state machine ([0081]) on planned timing and measured touchdown / lift-off;
 3. estimator (block 32) from `Measurements` and the nominal model only;
 4. the Jacobians of the Cartesian tasks with respect to the phase's independent joints
@@ -268,6 +269,13 @@ class WalkingController:
         # first and last strides.
         stride = min(max(self.completed_step, 0) // 2 + 1, self.gait.strides)
         return f"{stride}/{self.gait.strides}", self.stance.value.replace("_", " ")
+
+    def prepare(self, meas: Measurements) -> None:
+        """Plan the walk from the standing reading ``meas`` before the first tick (with the planned
+        angular momentum this takes 1-2.5 s, far beyond a tick's budget); `step` plans on its
+        first tick instead if this was not called."""
+        if self.references is None:
+            self._start(meas)
 
     def _start(self, meas: Measurements) -> None:
         soles_world = np.asarray(meas.foot_position_m, dtype=float)

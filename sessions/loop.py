@@ -11,9 +11,11 @@ the tick's time, so a trial or a campaign reports it in one line instead of a tr
 An EMG processor (`controller.emg.EmgProcessor`), when given, turns each reading's raw surface
 EMG into the τ_EMG the controller receives (``Measurements.emg_torque_nm``).
 
+Before the first tick a controller with a ``prepare(meas)`` method gets the standing reading to
+plan from (the walking controller's plan takes seconds; progress says "planning the walk").
 Only the controller's ``step`` is timed for the control tick time; the real-time factor is the
-simulated time over the wall time of the whole loop. Timings stay out of the recording, so the
-same seed gives a bit-identical recording.
+simulated time over the wall time of the whole loop, the planning included. Timings stay out
+of the recording, so the same seed gives a bit-identical recording.
 """
 
 from __future__ import annotations
@@ -40,6 +42,10 @@ class ControllerError(RuntimeError):
     def __init__(self, message: str, t_s: float) -> None:
         super().__init__(message)
         self.t_s = t_s
+
+
+def _failed(exc: Exception, t_s: float) -> ControllerError:
+    return ControllerError(f"the controller failed ({type(exc).__name__}: {exc})", t_s)
 
 
 class Controller(Protocol):
@@ -154,6 +160,14 @@ def run_closed_loop(
     cancelled = stopped = False
     started = time.perf_counter()
     meas = _processed(plant.reset(q0), emg)
+    prepare = getattr(controller, "prepare", None)
+    if callable(prepare):
+        if progress is not None:
+            progress(Progress(0.0, 0.0, None, "planning the walk"))
+        try:
+            prepare(meas)
+        except Exception as exc:  # as at a tick: the trial ends here and says so
+            raise _failed(exc, 0.0) from exc
     ticks = 0
     for k in range(n_ticks):
         t = k * dt
@@ -165,8 +179,7 @@ def run_closed_loop(
         try:
             command = controller.step(meas)
         except Exception as exc:  # whatever it is, the trial ends here and says so
-            reason = f"the controller failed ({type(exc).__name__}: {exc})"
-            raise ControllerError(reason, t) from exc
+            raise _failed(exc, t) from exc
         tick_ns[k] = time.perf_counter_ns() - t0
         recorder.append(state_channels(meas, command, state))
         ticks = k + 1

@@ -345,6 +345,18 @@ def _supervised(
     return plant, walk, supervisor
 
 
+def test_the_walk_is_planned_before_the_first_tick_from_a_finite_reading_only() -> None:
+    plant, walk, supervisor = _supervised()
+    meas = plant.reset()
+    supervisor.prepare(replace(meas, joint_angle_rad=np.full(len(JOINT_NAMES), np.nan)))
+    assert walk.references is None  # left to the first tick, whose checks replace the NaN
+    supervisor.prepare(meas)
+    assert walk.references is not None
+    plan = walk.references
+    supervisor.step(meas)
+    assert walk.references is plan  # the first tick walks on that plan
+
+
 def test_the_watchdog_stops_after_k_overruns_in_a_row() -> None:
     config = SupervisorConfig(compute_budget_s=0.002, overruns_in_a_row=4)
     clock = SteppedClock(0.0015)  # start and end readings 1.5 ms apart: within the budget

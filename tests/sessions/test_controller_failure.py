@@ -1,4 +1,5 @@
-"""A controller that raises ends the trial with one clear error carrying the tick's time."""
+"""A controller that raises ends the trial with one clear error carrying the tick's time (or 0
+when it raises while planning, before the first tick)."""
 
 from __future__ import annotations
 
@@ -41,3 +42,25 @@ def test_a_raising_controller_ends_the_trial_with_its_time_and_reason(
         run_trial(TrialConfig(scenario="stand"), tmp_path)
     assert failure.value.t_s == pytest.approx(DEFECT_AT_S, abs=1.5e-3)
     assert str(failure.value) == "the controller failed (ZeroDivisionError: float division by zero)"
+
+
+class _DefectInPrepare(_DefectAt):
+    """A defect in the planning the loop asks for before the first tick."""
+
+    def prepare(self, meas: Measurements) -> None:
+        raise ValueError("no plan from this posture")
+
+
+def _defective_planning(config: TrialConfig, body: BodyModel, dt_s: float) -> ScenarioRun:
+    q0 = body.neutral_standing()
+    return ScenarioRun(_DefectInPrepare(PostureController(body.model, q0)), 1.0, q0)
+
+
+def test_a_controller_that_raises_while_planning_ends_the_trial_at_0_s(
+    tmp_path: Path, monkeypatch
+) -> None:
+    monkeypatch.setitem(trial.SCENARIOS, "stand", _defective_planning)
+    with pytest.raises(TrialError) as failure:
+        run_trial(TrialConfig(scenario="stand"), tmp_path)
+    assert failure.value.t_s == 0.0
+    assert str(failure.value) == "the controller failed (ValueError: no plan from this posture)"

@@ -111,6 +111,14 @@ def test_a_slow_walk_completes_with_the_programmed_gait(
     assert settled_s == pytest.approx(SETTLE_S, abs=1.5 * recording.control_dt_s)
 
 
+def test_the_walk_is_planned_before_the_first_tick(
+    slow_walk: tuple[TrialResult, Recording],
+) -> None:
+    """The plan (1-2.5 s with the planned angular momentum) is made in `prepare`, outside the
+    ticks: made in the first tick, the compute watchdog counted it as an overrun."""
+    assert slow_walk[0].metrics["watchdog_overruns"] == 0
+
+
 def _lift_off_ticks(stance: np.ndarray) -> list[tuple[int, int]]:
     """(tick, lifting foot) of every lift-off from a double stance between steps."""
     codes = np.rint(stance).astype(int)
