@@ -189,7 +189,7 @@ def dependent_damping(
     ``joint_velocity_demand`` (12,) holds what sum block 23 asks of the independent joints,
     θ̇_ind_ref + θ̇_patient, and J_θdep times it on the dependent ones. With θ̇_ind_ref alone the
     damping resisted every motion the admittance let the patient make: a standing ankle pushed
-    at Y = 0.01 rad/(s·N·m) followed 88-90 % of its admittance velocity, 93-97 % with it.
+    at Y = 0.01 rad/(s·N·m) moved at 95.1 % of its equivalent admittance velocity, 99.9 % now.
 
     While the independent joints move as demanded and the soles stay flat, the dependent rates
     already equal J_θdep times that and this term is zero; it holds the closed chain together

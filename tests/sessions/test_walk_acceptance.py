@@ -108,8 +108,9 @@ def test_the_patents_gait_walks_with_a_patient_heavier_than_the_model(tmp_path: 
 @pytest.mark.xfail(
     strict=True,
     reason="issue 6 open: with every sensor 5 ms late the patent's gait falls at 5.6 s (4 ms: "
-    "7.0 s); at Kv 20 /s, Ki 75 /s² it walks (COG RMS 7.9 mm), but a standing joint then follows "
-    "only 76 % of Y·τ and issue 5's admittance tests fail (README)",
+    "7.0 s); at Kv 20 /s, Ki 75 /s² it walks (COG RMS 7.9 mm), but then the hemiparetic patient "
+    "does less of the work at Y = 0.003 than at 0 (0.272 against 0.283) and issue 5's test of "
+    "that fails (README)",
 )
 def test_the_patents_gait_walks_with_every_sensor_five_ms_late(tmp_path: Path) -> None:
     """Encoders, load cells and the rest read 5 ms late (the campaign's largest delay), 2
