@@ -550,6 +550,20 @@ def test_a_stop_late_in_a_swing_does_not_rock_from_foot_to_foot(tmp_path: Path) 
     assert stopped - 5.578 <= 1.5
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 6 open: on the patent's gait (2 strides, seed 0) a stop requested 0.39 s into "
+    "the first single stance falls at 6.34 s: the left foot is put down 0.33 m ahead, carries "
+    "nothing and slides, the COG drifts sideways off the right sole; of 20 stops at phase-uniform "
+    "instants of the second stride 10 fall: those 41-78 % of the way through a single stance and "
+    "those 0.11 s after a touchdown (README)",
+)
+def test_a_stop_in_mid_swing_of_the_patents_gait_ends_standing(tmp_path: Path) -> None:
+    config = TrialConfig(scenario="walk", gait=GaitParameters(strides=2), stop_at_s=4.37)
+    m = run_trial(config, tmp_path).metrics
+    assert not m["fell"] and m["final_state"] == "stopped", m["safety_events"]
+
+
 FAULT_TARGETS = {
     FaultKind.EMG_DROPOUT: "knee_r",
     FaultKind.EMG_NAN: "hip_y_l",
