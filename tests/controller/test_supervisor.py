@@ -550,18 +550,18 @@ def test_a_stop_late_in_a_swing_does_not_rock_from_foot_to_foot(tmp_path: Path) 
     assert stopped - 5.578 <= 1.5
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 6 open: on the patent's gait (2 strides, seed 0) a stop requested 0.39 s into "
-    "the first single stance falls at 6.34 s: the left foot is put down 0.33 m ahead, carries "
-    "nothing and slides, the COG drifts sideways off the right sole; of 20 stops at phase-uniform "
-    "instants of the second stride 10 fall: those 41-78 % of the way through a single stance and "
-    "those 0.11 s after a touchdown (README)",
-)
-def test_a_stop_in_mid_swing_of_the_patents_gait_ends_standing(tmp_path: Path) -> None:
+def test_a_stop_in_mid_swing_of_the_patents_gait_completes_the_step_and_ends_standing(
+    tmp_path: Path,
+) -> None:
+    """Requested 0.39 s into the first single stance (2 strides, seed 0). Stopped at once it fell
+    at 6.34 s: the left foot was put down 0.33 m ahead, carried nothing and slid, and the COG
+    drifted sideways off the right sole. With the step completed it is at rest 1.53 s after the
+    request (measured)."""
     config = TrialConfig(scenario="walk", gait=GaitParameters(strides=2), stop_at_s=4.37)
     m = run_trial(config, tmp_path).metrics
     assert not m["fell"] and m["final_state"] == "stopped", m["safety_events"]
+    stopped = next(e["t_s"] for e in m["safety_events"] if e["kind"] == "stopped")
+    assert stopped - 4.37 <= 2.0
 
 
 FAULT_TARGETS = {
