@@ -1,8 +1,8 @@
 """The controlled safe stop: references that end any phase of the walk standing on both feet.
 
-When the walking controller is asked to stop (`WalkingController.request_stop`) the walk plan is
-frozen and these references replace it, built from the last planned sample and the measured
-soles at the request:
+When the walking controller is asked to stop (`WalkingController.request_stop`; a request late
+in a single stance first completes the planned step) the walk plan is frozen and these
+references replace it, built from the last planned sample and the measured soles at the request:
 
 1. a swinging foot is brought to rest from its planned velocity within `FOOT_STOP_S` (stopping it
    dead pushes the body forward) and put down there, except that a foot still behind the
