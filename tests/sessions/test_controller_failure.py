@@ -29,19 +29,25 @@ class _DefectAt:
         return self.inner.step(meas)
 
 
-def _defective_stand(config: TrialConfig, body: BodyModel, dt_s: float) -> ScenarioRun:
-    q0 = body.neutral_standing()
-    return ScenarioRun(_DefectAt(PostureController(body.model, q0)), 1.0, q0)
+def _failure(defective: type[_DefectAt], tmp_path: Path, monkeypatch) -> TrialError:
+    """The error of a stand trial whose posture controller is wrapped in ``defective``."""
+
+    def stand(config: TrialConfig, body: BodyModel, dt_s: float) -> ScenarioRun:
+        q0 = body.neutral_standing()
+        return ScenarioRun(defective(PostureController(body.model, q0)), 1.0, q0)
+
+    monkeypatch.setitem(trial.SCENARIOS, "stand", stand)
+    with pytest.raises(TrialError) as failure:
+        run_trial(TrialConfig(scenario="stand"), tmp_path)
+    return failure.value
 
 
 def test_a_raising_controller_ends_the_trial_with_its_time_and_reason(
     tmp_path: Path, monkeypatch
 ) -> None:
-    monkeypatch.setitem(trial.SCENARIOS, "stand", _defective_stand)
-    with pytest.raises(TrialError) as failure:
-        run_trial(TrialConfig(scenario="stand"), tmp_path)
-    assert failure.value.t_s == pytest.approx(DEFECT_AT_S, abs=1.5e-3)
-    assert str(failure.value) == "the controller failed (ZeroDivisionError: float division by zero)"
+    failure = _failure(_DefectAt, tmp_path, monkeypatch)
+    assert failure.t_s == pytest.approx(DEFECT_AT_S, abs=1.5e-3)
+    assert str(failure) == "the controller failed (ZeroDivisionError: float division by zero)"
 
 
 class _DefectInPrepare(_DefectAt):
@@ -51,16 +57,9 @@ class _DefectInPrepare(_DefectAt):
         raise ValueError("no plan from this posture")
 
 
-def _defective_planning(config: TrialConfig, body: BodyModel, dt_s: float) -> ScenarioRun:
-    q0 = body.neutral_standing()
-    return ScenarioRun(_DefectInPrepare(PostureController(body.model, q0)), 1.0, q0)
-
-
 def test_a_controller_that_raises_while_planning_ends_the_trial_at_0_s(
     tmp_path: Path, monkeypatch
 ) -> None:
-    monkeypatch.setitem(trial.SCENARIOS, "stand", _defective_planning)
-    with pytest.raises(TrialError) as failure:
-        run_trial(TrialConfig(scenario="stand"), tmp_path)
-    assert failure.value.t_s == 0.0
-    assert str(failure.value) == "the controller failed (ValueError: no plan from this posture)"
+    failure = _failure(_DefectInPrepare, tmp_path, monkeypatch)
+    assert failure.t_s == 0.0
+    assert str(failure) == "the controller failed (ValueError: no plan from this posture)"
