@@ -60,7 +60,13 @@ from controller.preview import PreviewGains, PreviewServo, preview_gains
 from controller.swing import SwingTrajectory
 from controller.zmp_track import ZmpTrack
 
-__all__ = ["ReferenceGenerator", "ReferenceInputError", "ReferenceSample", "Support"]
+__all__ = [
+    "ReferenceGenerator",
+    "ReferenceInputError",
+    "ReferenceSample",
+    "StandingPosture",
+    "Support",
+]
 
 PREVIEW_HORIZON_S = 2.0
 PREVIEW_ZMP_WEIGHT = 1.0
@@ -107,6 +113,15 @@ class ReferenceSample:
     trunk_rate_rad_s: np.ndarray  # (3,) [rad/s] (non-zero only while δ changes)
 
 
+@dataclass(frozen=True)
+class StandingPosture:
+    """Where the walk starts and ends: the COG height of upright standing [m], and the knee
+    flexion [rad] that lowers the COG to the walking height c_z."""
+
+    cog_height_m: float
+    walking_knee_rad: float
+
+
 def _read_only(values: np.ndarray) -> np.ndarray:
     values.setflags(write=False)
     return values
@@ -134,7 +149,8 @@ class ReferenceGenerator:
     params: the gait; dt_s: tick [s]; initial_soles_m: (2, 3) [left, right] sole centres at the
     start [m]; com_height_m: cart-table height z_c [m], also c_z when params.cog_height_m is None;
     momentum: the planner of the multibody share d of the ZMP (`controller.momentum_plan`), or
-    None to plan on the cart-table model alone.
+    None to plan on the cart-table model alone; standing: the upright posture the walk starts
+    from and ends in, or None to hold c_z and straight knee nominals in the rests as well.
     """
 
     def __init__(
@@ -144,8 +160,10 @@ class ReferenceGenerator:
         initial_soles_m: np.ndarray,
         com_height_m: float,
         momentum: MomentumPlanner | None = None,
+        standing: StandingPosture | None = None,
     ) -> None:
         _check_inputs(dt_s, initial_soles_m, com_height_m)
+        self.standing = standing
         self.dt_s = float(dt_s)
         self.com_height_m = float(com_height_m)
         self._plan = plan_walk(params, np.asarray(initial_soles_m), INITIAL_REST_S, FINAL_REST_S)
@@ -272,7 +290,7 @@ class ReferenceGenerator:
                 step.swing_duration_s,
             )
             soles[swing_foot], sole_velocity[swing_foot] = trajectory.at(t_s - step.t_lift_s)
-        cog_z, cog_vz, cog_az = self._blended(t_s, phase, self._cog_height, None)
+        cog_z, cog_vz, cog_az = self._cog_z(t_s, phase)
         lean, lean_rate, _ = self._blended(t_s, phase, _trunk_lean, 0.0)
         knee, knee_rate = self._knee_nominal(t_s, phase)
         cog_state = self._servo.state_m
@@ -301,6 +319,22 @@ class ReferenceGenerator:
 
     def _cog_height(self, params: GaitParameters) -> float:
         return self.com_height_m if params.cog_height_m is None else params.cog_height_m
+
+    def _cog_z(self, t_s: float, phase: Phase) -> tuple[float, float, float]:
+        """COG z reference, rate and acceleration: c_z while stepping. Given a `standing` posture
+        it descends from standing height over the initial rest, and rises back to it from the
+        last step's lift-off to the final rest (the body comes to rest over that foot, where the
+        stance knee straightens)."""
+        if self.standing is None:
+            return self._blended(t_s, phase, self._cog_height, None)
+        step = self._step_of(phase)
+        if step is None or not step.last or t_s < step.t_lift_s:
+            return self._blended(t_s, phase, self._cog_height, self.standing.cog_height_m)
+        walking = self._cog_height(step.parameters)
+        duration = self._plan.duration_s - self._plan.final_rest_s - step.t_lift_s
+        weight, rate, curvature = _smootherstep((t_s - step.t_lift_s) / duration)
+        change = self.standing.cog_height_m - walking
+        return walking + change * weight, change * rate / duration, change * curvature / duration**2
 
     def _blended(
         self,
@@ -336,7 +370,17 @@ class ReferenceGenerator:
         )
 
     def _knee_nominal(self, t_s: float, phase: Phase) -> tuple[np.ndarray, np.ndarray]:
+        """Both knees' nominal flexion [rad] and rate [rad/s]: Winter's along the gait, blended
+        in over the first step and out over the last one. Given a `standing` posture, the knees
+        first bend over the initial rest to the flexion of the walking height (the COG height
+        row cannot bend a straight knee: its Jacobian column vanishes there), and the first step
+        blends from that flexion."""
         step = self._step_of(phase)
+        crouch = 0.0 if self.standing is None else self.standing.walking_knee_rad
+        if step is None and crouch > 0.0:
+            duration = self._plan.initial_rest_s
+            weight, weight_rate, _ = _smootherstep(t_s / duration)
+            return np.full(2, crouch * weight), np.full(2, crouch * weight_rate / duration)
         if step is None or phase.kind in (PhaseKind.CLOSING, PhaseKind.FINAL_REST):
             return np.zeros(2), np.zeros(2)
         duration = step.duration_s
@@ -358,7 +402,10 @@ class ReferenceGenerator:
                 weight_rate * (1.0 - fade) - weight * fade_rate,
             )
         weight_rate /= duration
-        return weight * flexion, weight * flexion_per_cycle * phase_rate + weight_rate * flexion
+        start = crouch if step.index == 0 and not step.last else 0.0
+        value = start + weight * (flexion - start)
+        rate = weight * flexion_per_cycle * phase_rate + weight_rate * (flexion - start)
+        return value, rate
 
 
 def _trunk_lean(params: GaitParameters) -> float:

@@ -28,8 +28,13 @@ Tasks: single stance: COG x y z, trunk roll pitch yaw, swing-sole position and o
 y z and trunk attitude + 2 knee rows for 6 independent joints. The COG is held at the height the
 legs reach in double stance (`walking_height`), with the height row at full weight (the patent's
 light weight, [0086], is a gain here). The walk starts from the measured standing posture: the
-difference between the measured COG and the plan's first COG (height and horizontal) is blended
-away over `COG_START_BLEND_S`, so an upright, straight-kneed stance is a valid start.
+plan descends from the standing COG height to c_z over the initial rest, its knee nominal
+bending the knees (`crouch_knee_flexion`; a straight knee's height row is singular), and rises
+back to standing from the last lift-off; what remains between the measured COG and the plan's
+first COG is blended away over `COG_START_BLEND_S`. Measured on the patent's gait (10 strides,
+seed 0): with c_z held from the first tick the knees had bent to 0.21 rad only by the first step,
+which started 24.5 mm above c_z, and the walk ended 30 mm above it; COG height error 15.6 → 9.5
+mm RMS, the c_z that walk 3 strides widen from 0.032-0.034 m below standing to 0.030-0.038 m.
 
 Toe-off: a flat rear foot stops the body's advance once its ankle reaches the dorsiflexion
 limit (the plant's end stop then acts with a torque the inverse dynamics does not know). So in
@@ -85,7 +90,7 @@ from controller.knee_deterrent import KneeMaximaDeterrent
 from controller.lateral_shift import LateralShift
 from controller.messages import JOINT_NAMES, N_JOINTS, SIDES, Command, Measurements
 from controller.momentum_plan import MomentumPlanner
-from controller.references import ReferenceGenerator, ReferenceSample, Support
+from controller.references import ReferenceGenerator, ReferenceSample, StandingPosture, Support
 from controller.safe_stop import StopPlan
 from controller.settings import ControllerSettings
 from controller.smoothstep import smoothstep
@@ -158,6 +163,12 @@ def walking_height(standing_m: float, leg_m: float, step_m: float) -> float:
     of 0.4 m or more fell.
     """
     return standing_m - (leg_m - np.sqrt(leg_m**2 - (step_m / 2) ** 2))
+
+
+def crouch_knee_flexion(drop_m: float, leg_m: float) -> float:
+    """Knee flexion [rad] that lowers the pelvis by ``drop_m`` [m] below its standing height
+    ``leg_m`` [m], thigh and shank taken as equal and tilted alike: drop = leg (1 - cos(θ/2))."""
+    return 2.0 * math.acos(1.0 - min(max(drop_m / leg_m, 0.0), 1.0))
 
 
 class WalkingController:
@@ -279,7 +290,10 @@ class WalkingController:
         planner = None
         if momentum and self.gains.plan_momentum:
             planner = MomentumPlanner(self.nominal, joint_angle_rad)
-        return ReferenceGenerator(gait, self.dt_s, soles_world_m, z_c, planner), z_c
+        walking_m = z_c if self.gait.cog_height_m is None else self.gait.cog_height_m
+        posture = StandingPosture(standing, crouch_knee_flexion(standing - walking_m, leg))
+        generator = ReferenceGenerator(gait, self.dt_s, soles_world_m, z_c, planner, posture)
+        return generator, z_c
 
     def planned_duration_s(self, q0: np.ndarray) -> float:
         """Duration [s] of the planned walk from the standing configuration q0 [nq]."""

@@ -14,7 +14,13 @@ from hypothesis import strategies as st
 from controller.footsteps import Support
 from controller.gait import GaitParameters
 from controller.preview import GRAVITY_MPS2
-from controller.references import ReferenceGenerator, ReferenceInputError, ReferenceSample
+from controller.references import (
+    FINAL_REST_S,
+    ReferenceGenerator,
+    ReferenceInputError,
+    ReferenceSample,
+    StandingPosture,
+)
 
 DT = 0.001
 Z_C = 0.86
@@ -169,6 +175,26 @@ def test_knee_nominal_is_straight_at_rest_and_textbook_in_the_periodic_gait(walk
         peak_phase = cycle.argmax() / (stop - start)
         assert peak_phase == pytest.approx(0.74, abs=0.015)  # Winter: swing peak at 74 %
         assert math.degrees(cycle[0]) < 1.0  # nearly straight at heel strike
+
+
+def test_from_a_standing_posture_the_walk_crouches_to_c_z_and_stands_back_up() -> None:
+    standing = StandingPosture(cog_height_m=0.89, walking_knee_rad=0.53)
+    generator = ReferenceGenerator(GAIT, DT, SOLES, Z_C, standing=standing)
+    samples = _walk(generator)
+    steps = generator.footsteps
+    cog_z, knee = _stack(samples, "cog_m")[:, 2], _stack(samples, "knee_nominal_rad")
+    first, lift = _index(samples, steps[0].t_start_s), _index(samples, steps[-1].t_lift_s)
+    rest = _index(samples, generator.duration_s - FINAL_REST_S)
+    assert cog_z[0] == pytest.approx(0.89) and knee[0].tolist() == [0.0, 0.0]
+    # Over the initial rest the knees bend to the walking flexion while the COG descends to c_z.
+    assert cog_z[first] == pytest.approx(Z_C, abs=1e-9)
+    np.testing.assert_allclose(knee[first], 0.53, atol=1e-9)
+    np.testing.assert_allclose(cog_z[first:lift], Z_C, atol=1e-9)
+    # From the last lift-off the COG rises back to standing, which it holds in the final rest.
+    np.testing.assert_allclose(cog_z[rest:], 0.89, atol=1e-9)
+    assert np.all(np.diff(cog_z[lift:rest]) >= 0.0)
+    np.testing.assert_allclose(knee[rest:], 0.0, atol=1e-12)
+    _assert_no_jumps(samples)
 
 
 def test_trunk_lean_load_share_and_phase_fields(walk) -> None:

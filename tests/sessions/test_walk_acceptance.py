@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from controller.gait import GaitParameters
+from controller.references import INITIAL_REST_S
 from controller.stance import Stance
 from controller.walking import STANCE_CODES
 from sessions.perturbations import MismatchSpec
@@ -53,8 +54,8 @@ def test_the_patents_experiment_walks_ten_strides_start_to_stop(
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 4 open: the measured load share of the patent's experiment is 412 N RMS from "
-    "α(t) (seed 0; 391-447 N at seeds 1-4): each 0.18 s double stance rocks the total load "
+    reason="issue 4 open: the measured load share of the patent's experiment is 415 N RMS from "
+    "α(t) (seed 0; 393-448 N at seeds 1-4): each 0.18 s double stance rocks the total load "
     "between 0.2 and 2.3 body weights (README)",
 )
 def test_the_patents_experiment_transfers_the_load_along_alpha(
@@ -83,10 +84,24 @@ def test_the_patents_experiment_keeps_the_stance_cop_off_the_sole_edges(
     assert np.mean(offset > 0.10) < 0.10
 
 
+def test_the_patents_experiment_crouches_to_its_walking_height_before_the_first_step(
+    patents_run: tuple[dict[str, Any], Path],
+) -> None:
+    """The reference descends from standing to c_z over the initial rest while the knee nominal
+    bends the knees (a straight knee's COG height row is singular): the first step starts within
+    5 mm of c_z, where it started 24.5 mm above it, and the whole walk's COG height error is 9.5
+    mm RMS (measured, seed 0)."""
+    recording = np.load(patents_run[1] / "recording.npz")
+    start = int(np.searchsorted(recording["t_s"], INITIAL_REST_S))
+    error = recording["com_true_m"][:, 2] - recording["cog_ref_m"][:, 2]
+    assert abs(error[start]) < 0.005
+    assert patents_run[0]["cog_height_rms_error_m"] < 0.012
+
+
 @pytest.mark.parametrize("seed", [1, 2, 3, 4])
 def test_the_patents_experiment_meets_its_bounds_at_other_seeds(seed: int, tmp_path: Path) -> None:
-    """The sensor noise and the plant's random draws of seeds 1-4: COG RMS 12.4, 9.0, 9.1, 13.1
-    mm and slip 8.4, 3.5, 3.8, 3.1 mm (measured); up to 20.2 mm and 23.9 mm before the planned
+    """The sensor noise and the plant's random draws of seeds 1-4: COG RMS 12.0, 8.8, 8.9, 12.8
+    mm and slip 7.9, 3.4, 3.5, 2.9 mm (measured); up to 20.2 mm and 23.9 mm before the planned
     angular momentum."""
     m = run_trial(TrialConfig(scenario="walk", gait=GaitParameters(), seed=seed), tmp_path).metrics
     assert not m["fell"], f"fell at {m['fall_time_s']} s: {m['fall_reason']}"
