@@ -215,7 +215,8 @@ class WalkingController:
         self.t0_s = 0.0
         self.start_offset_m: np.ndarray | None = None
         self.stop_requested = False
-        self.stop_after_touchdown: bool | None = None  # a requested stop completes its step
+        self.stop_decided = False  # whether a requested stop starts at once or waits
+        self.stop_waits_in: Stance | None = None  # ... till the stance leaves this state
         self.stop: StopPlan | None = None
         self.last_reference: ReferenceSample | None = None
         self.toe_off = False
@@ -229,14 +230,19 @@ class WalkingController:
         """Stop safely: the plan is frozen and `StopPlan` takes over (the swing foot put down,
         the COG brought to rest between the soles, then standing) and the load-transfer control
         is switched off (`controller.safe_stop`). From the next tick on, except that a request
-        `STOP_AFTER_TOUCHDOWN_S` or more into a single stance first completes the planned step:
-        the stop starts at its touchdown.
+        `STOP_AFTER_TOUCHDOWN_S` or more into a single stance first completes the planned step
+        (the stop starts at its touchdown), and one in a double stance whose rear foot already
+        rolls on its toe first lets that foot lift off (the stop starts in the single stance).
 
         Measured on the patent's gait (2 strides, 20 requests at phase-uniform instants of the
         second stride): stopped at once, the requests 41-78 % of the way through a single stance
         fell, 8 of 8, the swing foot put down short of its footprint and then unloaded and slid;
-        with the step completed they are at rest 1.35-1.65 s after the request. On the slow
-        gait the 20 stops of the tests stay at rest within 1.5 s either way.
+        with the step completed they are at rest 1.35-1.65 s after the request. The two requests
+        0.11 s into a double stance fell too: the COG, planned to rest at the capture point over
+        the front sole, left the rear leg 0.47 m behind it, the rear heel up and both ankles at
+        their dorsiflexion stops, and sank 5 cm in a lunge; from the lift-off 0.06 s later they
+        stop like the other early swings. On the slow gait the 20 stops of the tests stay at
+        rest within 1.5 s either way.
         """
         self.stop_requested = True
         self.disable_load_transfer()
@@ -250,13 +256,18 @@ class WalkingController:
         ankle's or hip rotation's velocity loop runs at lower gains (`JointVelocityLoop.derate`)."""
         self.velocity_loop.derate(faulty)
 
-    def _stop_waits_for_touchdown(self, t_s: float) -> bool:
-        """Whether a requested stop still waits for the touchdown ending this single stance."""
-        single = self.stance in (Stance.SINGLE_LEFT, Stance.SINGLE_RIGHT)
-        if self.stop_after_touchdown is None:  # decided at the request's first tick
+    def _stop_waits(self, t_s: float) -> bool:
+        """Whether a requested stop still waits for the touchdown ending this single stance, or
+        for the lift-off ending this double stance."""
+        if not self.stop_decided:  # at the request's first tick
+            self.stop_decided = True
+            single = self.stance in (Stance.SINGLE_LEFT, Stance.SINGLE_RIGHT)
             into_stance_s = t_s - self.switch_t_s  # switch_t_s: this stance's start
-            self.stop_after_touchdown = single and into_stance_s >= STOP_AFTER_TOUCHDOWN_S
-        return self.stop_after_touchdown and single
+            if (single and into_stance_s >= STOP_AFTER_TOUCHDOWN_S) or (
+                self.stance is Stance.DOUBLE and self.toe_off
+            ):
+                self.stop_waits_in = self.stance
+        return self.stance is self.stop_waits_in
 
     def _reference(self, meas: Measurements) -> ReferenceSample:
         assert self.references is not None
@@ -264,7 +275,7 @@ class WalkingController:
             self.stop_requested
             and self.stop is None
             and self.last_reference is not None
-            and not self._stop_waits_for_touchdown(meas.t_s)
+            and not self._stop_waits(meas.t_s)
         ):
             soles = np.asarray(meas.foot_position_m, dtype=float)
             self.stop = StopPlan(self.last_reference, soles, self.stance, meas.t_s)

@@ -564,6 +564,20 @@ def test_a_stop_in_mid_swing_of_the_patents_gait_completes_the_step_and_ends_sta
     assert stopped - 4.37 <= 2.0
 
 
+def test_a_stop_late_in_a_double_stance_of_the_patents_gait_waits_for_the_lift_off(
+    tmp_path: Path,
+) -> None:
+    """Requested 0.11 s into the second double stance (2 strides, seed 0), when the rear foot
+    already rolls on its toe. Stopped at once it fell at 6.76 s: the COG, sent to rest over the
+    front sole, left the rear leg 0.47 m behind it and sank 5 cm in a lunge. From the lift-off
+    it is at rest 1.75 s after the request (measured)."""
+    config = TrialConfig(scenario="walk", gait=GaitParameters(strides=2), stop_at_s=4.82)
+    m = run_trial(config, tmp_path).metrics
+    assert not m["fell"] and m["final_state"] == "stopped", m["safety_events"]
+    stopped = next(e["t_s"] for e in m["safety_events"] if e["kind"] == "stopped")
+    assert stopped - 4.82 <= 2.0
+
+
 FAULT_TARGETS = {
     FaultKind.EMG_DROPOUT: "knee_r",
     FaultKind.EMG_NAN: "hip_y_l",
