@@ -258,15 +258,17 @@ def _walk(config: TrialConfig, body: BodyModel, dt_s: float) -> ScenarioRun:
     duration = controller.planned_duration_s(q0) + WALK_MARGIN_S
     if config.duration_s is not None:
         duration = min(duration, config.duration_s)
-    # The watchdog reads the process's CPU clock: on a shared machine, wall time would count the
-    # other processes' work as overruns (and a trial would stop early, differently each run).
+    # The watchdog reads the calling thread's CPU clock: on a shared machine, wall time would
+    # count the other processes' work as overruns (and a trial would stop early, differently each
+    # run). The process's CPU clock took 0.36 ms a call on average here (most fast, some several
+    # ms), two calls a tick: 23 % of a trial's time (a 1-stride walk: 24.6 s, 18.8 s this way).
     supervisor = Supervisor(
         controller,
         body.model,
         dt_s,
         soles,
         SupervisorConfig(stop_at_s=config.stop_at_s),
-        clock=time.process_time,
+        clock=time.thread_time,
     )
 
     def metrics(recording: Recording) -> dict[str, Any]:

@@ -337,7 +337,7 @@ class SteppedClock:
 
 
 def _supervised(
-    config: SupervisorConfig | None = None, clock: Callable[[], float] = time.process_time
+    config: SupervisorConfig | None = None, clock: Callable[[], float] = time.thread_time
 ):
     plant = PinocchioPlant(BODY, seed=7)
     walk = WalkingController(BODY.model, SLOW, ControllerSettings(), plant.dt_control_s, SOLES)
@@ -427,7 +427,7 @@ def _fork_at(instants: list[float], child: Child, seed: int = 3) -> list[dict[st
     plant = PinocchioPlant(BODY, seed=seed)
     walk = WalkingController(BODY.model, gait, ControllerSettings(), plant.dt_control_s, SOLES)
     # CPU time, as the trials: wall time on a shared machine counts the others' work.
-    supervisor = Supervisor(walk, BODY.model, plant.dt_control_s, SOLES, clock=time.process_time)
+    supervisor = Supervisor(walk, BODY.model, plant.dt_control_s, SOLES, clock=time.thread_time)
     meas = plant.reset(BODY.neutral_standing())
     pending = sorted(instants)
     running: list[tuple[int, int]] = []
