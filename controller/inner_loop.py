@@ -57,7 +57,8 @@ class InnerLoopGains:
     feedforward_filter_s: float = 0.02  # time constant of the θ̈_ff derivative filter [s]
     dependent_damping_nms: float = 60.0  # damping of dependent joints to J_θdep θ̇_ind [N·m·s/rad]
     faulty_encoder_gain_factor: float = 0.25  # of Kv, Ki on a faulty ankle or hip rotation
-    stop_cog_gain_factor: float = 0.2  # of Kv, Ki along the COG while a stop stands on both feet
+    stop_cog_gain_factor: float = 0.5  # of Kv along the COG while a stop stands on both feet
+    stop_cog_integral_factor: float = 0.1  # of Ki along the COG then
 
 
 class JointVelocityLoop:
@@ -112,11 +113,16 @@ class JointVelocityLoop:
         ``swing_joints`` (a subset of ``independent``) belong to the swinging leg: they move a
         few kilograms, not the body, and track with `swing_gain_factor` times the gains so that
         the foot follows its landing deceleration and touches down slowly ([0101]).
-        ``slow_rows`` (k, n_ind), the COG Jacobian during a stop on both feet: the PI term's
-        component in their row space runs at `stop_cog_gain_factor` of the gains. At full gains
-        a 2 cm COG error asks for a COG acceleration only a centre of pressure 0.7 m away could
-        give: the programme puts the whole body on one sole's outer edge, then on the other's,
-        and the stop rocks from foot to foot instead of coming to rest.
+        ``slow_rows`` (k, n_ind), the COG Jacobian during a stop on both feet: in their row
+        space the proportional term runs at `stop_cog_gain_factor` of Kv and the integral term
+        at `stop_cog_integral_factor` of Ki. At full gains a 2 cm COG error asks for a COG
+        acceleration only a centre of pressure 0.7 m away could give: the programme puts the
+        whole body on one sole's outer edge, then on the other's, and the stop rocks from foot
+        to foot instead of coming to rest. With both at a fifth the COG loop was still lightly
+        damped (with the outer Kp, as a third-order loop on the COG alone: ζ ≈ 0.2 at 10 rad/s;
+        ζ ≈ 0.7 at a half and a tenth): a patent's-gait stop early in a swing swung ±3.5 cm
+        about its rest point, the whole load passing from sole to sole every 0.5-0.7 s, and was
+        at rest only 4.4 s after the request (1.3 s now).
         """
         g, idx = self.gains, _indices(independent)
         ref = np.zeros(N_JOINTS)
@@ -133,10 +139,13 @@ class JointVelocityLoop:
         self._integrate(idx, error)
         factor = _per_joint(independent, swing_joints, g.swing_gain_factor) * self.derated[idx]
         self._last_gain_factor = factor
-        pi_term = factor * (g.kv_per_s * error + g.ki_per_s2 * self.integral[idx])
+        proportional = factor * g.kv_per_s * error
+        integral = factor * g.ki_per_s2 * self.integral[idx]
         if slow_rows is not None:
-            along = linalg.pinv(slow_rows) @ (slow_rows @ pi_term)
-            pi_term = pi_term - (1.0 - g.stop_cog_gain_factor) * along
+            onto = linalg.pinv(slow_rows) @ slow_rows
+            proportional = proportional - (1.0 - g.stop_cog_gain_factor) * (onto @ proportional)
+            integral = integral - (1.0 - g.stop_cog_integral_factor) * (onto @ integral)
+        pi_term = proportional + integral
         return self.feedforward[idx] + pi_term
 
     def back_calculate(self, correction: np.ndarray) -> None:

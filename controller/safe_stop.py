@@ -45,12 +45,15 @@ sink 3 cm and the rear foot slide after a stop in double stance; the hold gives 
 With all three (hold, no load transfer, shift) the 20 stops are at rest within 1.32 s, every
 sole within 5 mm of the ground, no fall alarm.
 
-On both feet the velocity loop also runs its COG directions at a fifth of the gains
-(`InnerLoopGains.stop_cog_gain_factor`): at full gains a stop late in a swing (a campaign
-trial) rocked the whole weight from one sole's outer edge to the other's every 0.3-0.4 s, the
-programme planning the centre of pressure at the edge of one sole, then of the other, and fell
-2.3 s after the request; with it that stop is at rest after 1.17 s and the 20 stops within
-1.25 s.
+On both feet the velocity loop also runs its COG directions at a half of Kv and a tenth of Ki
+(`InnerLoopGains.stop_cog_gain_factor`, `stop_cog_integral_factor`): at full gains a stop late
+in a swing (a campaign trial) rocked the whole weight from one sole's outer edge to the other's
+every 0.3-0.4 s, the programme planning the centre of pressure at the edge of one sole, then of
+the other, and fell 2.3 s after the request; at a fifth of both that stop was at rest after
+1.17 s and the slow gait's 20 stops within 1.25 s, but on the patent's gait the stops early in
+a swing kept swinging sideways (at rest 2.5 and 4.4 s after the request). Now, with `SETTLE_S`
+at 0.5 s (0.7 s before): slow gait, 20 stops at rest within 1.07 s; patent's gait, 20 of 20 at
+rest, 14 of them within 1.5 s, all within 1.65 s (8 within 1.5 s and up to 4.4 s before).
 """
 
 from __future__ import annotations
@@ -76,7 +79,7 @@ LANDED_S = 0.02  # the lowered foot must carry load this long (an impact alone b
 LANDED_HEIGHT_M = 0.01  # ... with its sole centre this close to the ground [m]
 TOUCHDOWN_TIMEOUT_S = 0.3
 MIN_SWING_DOWN_S = 0.02  # no touchdown sooner: a foot that has just lifted still reads load
-SETTLE_S = 0.7
+SETTLE_S = 0.5
 MIN_SHARE = 0.3  # on both feet the COG comes to rest where each sole carries at least this
 SHIFT_S = 0.4  # ... moving there over this time after the touchdown [s]
 
