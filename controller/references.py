@@ -137,6 +137,22 @@ def _smootherstep(s: float) -> tuple[float, float, float]:
     )
 
 
+def _ramp(
+    start: float, end: float, t_s: float, t0_s: float, duration_s: float
+) -> tuple[float, float, float]:
+    """Value, rate [/s] and second derivative [/s²] at t_s of a smootherstep from ``start`` at
+    t0_s to ``end`` duration_s later (held before and after)."""
+    if start == end:
+        return end, 0.0, 0.0
+    weight, weight_rate, weight_curvature = _smootherstep((t_s - t0_s) / duration_s)
+    change = end - start
+    return (
+        start + change * weight,
+        change * weight_rate / duration_s,
+        change * weight_curvature / duration_s**2,
+    )
+
+
 @lru_cache(maxsize=8)
 def _gains(dt_s: float, com_height_m: float) -> PreviewGains:
     horizon = math.ceil(PREVIEW_HORIZON_S / dt_s - 1e-9)
@@ -330,11 +346,9 @@ class ReferenceGenerator:
         step = self._step_of(phase)
         if step is None or not step.last or t_s < step.t_lift_s:
             return self._blended(t_s, phase, self._cog_height, self.standing.cog_height_m)
-        walking = self._cog_height(step.parameters)
         duration = self._plan.duration_s - self._plan.final_rest_s - step.t_lift_s
-        weight, rate, curvature = _smootherstep((t_s - step.t_lift_s) / duration)
-        change = self.standing.cog_height_m - walking
-        return walking + change * weight, change * rate / duration, change * curvature / duration**2
+        walking = self._cog_height(step.parameters)
+        return _ramp(walking, self.standing.cog_height_m, t_s, step.t_lift_s, duration)
 
     def _blended(
         self,
@@ -359,15 +373,7 @@ class ReferenceGenerator:
             end = value_of(step.parameters)
             start = value_of(steps[step.index - 1].parameters) if step.index > 0 else end
             t0, duration = step.t_start_s, step.duration_s
-        if start == end:
-            return end, 0.0, 0.0
-        weight, weight_rate, weight_curvature = _smootherstep((t_s - t0) / duration)
-        change = end - start
-        return (
-            start + change * weight,
-            change * weight_rate / duration,
-            change * weight_curvature / duration**2,
-        )
+        return _ramp(start, end, t_s, t0, duration)
 
     def _knee_nominal(self, t_s: float, phase: Phase) -> tuple[np.ndarray, np.ndarray]:
         """Both knees' nominal flexion [rad] and rate [rad/s]: Winter's along the gait, blended

@@ -261,9 +261,8 @@ class WalkingController:
         for the lift-off ending this double stance."""
         if not self.stop_decided:  # at the request's first tick
             self.stop_decided = True
-            single = self.stance in (Stance.SINGLE_LEFT, Stance.SINGLE_RIGHT)
             into_stance_s = t_s - self.switch_t_s  # switch_t_s: this stance's start
-            if (single and into_stance_s >= STOP_AFTER_TOUCHDOWN_S) or (
+            if (self.stance.swing_foot >= 0 and into_stance_s >= STOP_AFTER_TOUCHDOWN_S) or (
                 self.stance is Stance.DOUBLE and self.toe_off
             ):
                 self.stop_waits_in = self.stance
@@ -295,13 +294,11 @@ class WalkingController:
         standing = float(com0[2] - soles[0].translation[2])
         leg = float(self.nominal.data.oMi[1].translation[2] - soles[0].translation[2])
         z_c = walking_height(standing, leg, self.gait.step_length_m)
-        gait = self.gait
-        if gait.cog_height_m is None:
-            gait = gait.model_copy(update={"cog_height_m": z_c})
+        walking_m = z_c if self.gait.cog_height_m is None else self.gait.cog_height_m
+        gait = self.gait.model_copy(update={"cog_height_m": walking_m})
         planner = None
         if momentum and self.gains.plan_momentum:
             planner = MomentumPlanner(self.nominal, joint_angle_rad)
-        walking_m = z_c if self.gait.cog_height_m is None else self.gait.cog_height_m
         posture = StandingPosture(standing, crouch_knee_flexion(standing - walking_m, leg))
         generator = ReferenceGenerator(gait, self.dt_s, soles_world_m, z_c, planner, posture)
         return generator, z_c
