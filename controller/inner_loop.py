@@ -55,7 +55,7 @@ class InnerLoopGains:
     swing_gain_factor: float = 2.0  # the light swing leg tracks with this multiple of Kv, Ki
     integral_limit_rad_s: float = 0.5  # bound of the integrated velocity error [rad/s·s]
     feedforward_filter_s: float = 0.02  # time constant of the θ̈_ff derivative filter [s]
-    dependent_damping_nms: float = 60.0  # damping of dependent joints to J_θdep θ̇_ind [N·m·s/rad]
+    dependent_damping_nms: float = 60.0  # largest damping to J_θdep θ̇_ind [N·m·s/rad]
     faulty_encoder_gain_factor: float = 0.25  # of Kv, Ki on a faulty ankle or hip rotation
     stop_cog_gain_factor: float = 0.5  # of Kv along the COG while a stop stands on both feet
     stop_cog_integral_factor: float = 0.1  # of Ki along the COG then
@@ -191,7 +191,11 @@ def _per_joint(joints: tuple[int, ...], subset: tuple[int, ...], value: float) -
 
 
 def dependent_damping(
-    basis: ConstrainedBasis, gains: InnerLoopGains, joint_velocity_demand: np.ndarray, v: np.ndarray
+    kin: KinematicState,
+    basis: ConstrainedBasis,
+    gains: InnerLoopGains,
+    joint_velocity_demand: np.ndarray,
+    v: np.ndarray,
 ) -> np.ndarray:
     """Torque (12,) [N·m] damping the dependent joints towards their demanded rates.
 
@@ -204,13 +208,24 @@ def dependent_damping(
     already equal J_θdep times that and this term is zero; it holds the closed chain together
     when a foot rolls or unloads unexpectedly, which pure torque control of the dependent joints
     (the patent's idealisation) would not.
+
+    Each joint's damping is `dependent_damping_nms`, or Kv times its own inertia (the diagonal
+    of M, armature included) where that is less. A joint whose distal bodies are off the ground
+    then settles at a rate of at most Kv, like the velocity loop of the independent joints,
+    whatever the sensors' delay. At 60 N·m·s/rad on every joint, the ankles (0.04-0.16 kg·m²)
+    were damped at 390-1,400 /s. A rear foot that unloaded in double stance then rang: with
+    the joint rates 5 ms late (the campaign's largest sensor delay), ankle_x swung between its
+    ±150 N·m limits at 40 Hz and the foot rocked from edge to edge. The patent's gait fell at
+    6.3 s; it now walks with every sensor 2-5 ms late.
     """
     tau = np.zeros(N_JOINTS)
     part = basis.partition
     if part.dependent:
         wanted = joint_velocity_demand[part.dependent_joints]
         measured = v[part.dependent_columns[N_BASE:]]
-        tau[part.dependent_joints] = gains.dependent_damping_nms * (wanted - measured)
+        inertia = np.diag(kin.mass_matrix)[part.dependent_columns[N_BASE:]]
+        damping = np.minimum(gains.dependent_damping_nms, gains.kv_per_s * inertia)
+        tau[part.dependent_joints] = damping * (wanted - measured)
     return tau
 
 

@@ -386,7 +386,7 @@ class WalkingController:
         given = (self.unpowered, np.asarray(meas.emg_torque_nm)[list(self.unpowered)])
         tau_aux, share_error = self.load_transfer.update(est.kin, basis, est.vertical_load_n, share)
         demanded = _on_all_joints(velocity_ind + v_patient, basis)  # what sum block 23 asks
-        damping = dependent_damping(basis, self.gains.inner, demanded, est.v)
+        damping = dependent_damping(est.kin, basis, self.gains.inner, demanded, est.v)
         added = tau_aux + damping - meas.emg_torque_nm  # on top of the inverse dynamics
         bounds = (-self.torque_limit_nm - added, self.torque_limit_nm - added)
         tau, wrench, accel_correction = inverse_dynamics(
