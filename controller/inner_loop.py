@@ -56,6 +56,7 @@ class InnerLoopGains:
     integral_limit_rad_s: float = 0.5  # bound of the integrated velocity error [rad/s·s]
     feedforward_filter_s: float = 0.02  # time constant of the θ̈_ff derivative filter [s]
     dependent_damping_nms: float = 60.0  # largest damping to J_θdep θ̇_ind [N·m·s/rad]
+    dependent_damping_rate_per_s: float = 160.0  # largest damping per joint inertia [1/s]
     faulty_encoder_gain_factor: float = 0.25  # of Kv, Ki on a faulty ankle or hip rotation
     stop_cog_gain_factor: float = 0.5  # of Kv along the COG while a stop stands on both feet
     stop_cog_integral_factor: float = 0.1  # of Ki along the COG then
@@ -209,14 +210,17 @@ def dependent_damping(
     when a foot rolls or unloads unexpectedly, which pure torque control of the dependent joints
     (the patent's idealisation) would not.
 
-    Each joint's damping is `dependent_damping_nms`, or Kv times its own inertia (the diagonal
-    of M, armature included) where that is less. A joint whose distal bodies are off the ground
-    then settles at a rate of at most Kv, like the velocity loop of the independent joints,
-    whatever the sensors' delay. At 60 N·m·s/rad on every joint, the ankles (0.04-0.16 kg·m²)
-    were damped at 390-1,400 /s. A rear foot that unloaded in double stance then rang: with
-    the joint rates 5 ms late (the campaign's largest sensor delay), ankle_x swung between its
-    ±150 N·m limits at 40 Hz and the foot rocked from edge to edge. The patent's gait fell at
-    6.3 s; it now walks with every sensor 2-5 ms late.
+    Each joint's damping is `dependent_damping_nms`, or `dependent_damping_rate_per_s` times its
+    own inertia (the diagonal of M, armature included) where that is less: the hips and knees
+    keep 60 N·m·s/rad, the ankles get 7-25 and hip_z 32. A joint whose distal bodies are off the
+    ground then settles at 160 /s at most, a loop that stays stable behind the campaign's
+    largest sensor delay (160 /s × (5 ms + one 1 ms tick) ≈ 1 < π/2). At 60 N·m·s/rad on every
+    joint the ankles (0.04-0.16 kg·m²) were damped at 390-1,400 /s, and a rear foot that unloaded
+    in double stance rang: with the joint rates 5 ms late, ankle_x swung between its ±150 N·m
+    limits at 40 Hz and the foot rocked from edge to edge; the patent's gait fell at 6.3 s.
+    Measured on the patent's gait: it now walks with every sensor 2-5 ms late, and the
+    mismatch-only campaign draw (seed 21, 100 samples) has 21 falls where it had 28; at a rate
+    of 40 /s (= Kv) the delayed walks walk too, but that draw has 35 falls.
     """
     tau = np.zeros(N_JOINTS)
     part = basis.partition
@@ -224,7 +228,9 @@ def dependent_damping(
         wanted = joint_velocity_demand[part.dependent_joints]
         measured = v[part.dependent_columns[N_BASE:]]
         inertia = np.diag(kin.mass_matrix)[part.dependent_columns[N_BASE:]]
-        damping = np.minimum(gains.dependent_damping_nms, gains.kv_per_s * inertia)
+        damping = np.minimum(
+            gains.dependent_damping_nms, gains.dependent_damping_rate_per_s * inertia
+        )
         tau[part.dependent_joints] = damping * (wanted - measured)
     return tau
 

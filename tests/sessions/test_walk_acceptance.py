@@ -54,8 +54,8 @@ def test_the_patents_experiment_walks_ten_strides_start_to_stop(
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 4 open: the measured load share of the patent's experiment is 399 N RMS from "
-    "α(t) (seed 0; 395-462 N at seeds 1-4): each 0.18 s double stance rocks the total load "
+    reason="issue 4 open: the measured load share of the patent's experiment is 415 N RMS from "
+    "α(t) (seed 0; 398-449 N at seeds 1-4): each 0.18 s double stance rocks the total load "
     "between 0.2 and 2.3 body weights (README)",
 )
 def test_the_patents_experiment_transfers_the_load_along_alpha(
@@ -89,7 +89,7 @@ def test_the_patents_experiment_crouches_to_its_walking_height_before_the_first_
 ) -> None:
     """The reference descends from standing to c_z over the initial rest while the knee nominal
     bends the knees (a straight knee's COG height row is singular): the first step starts within
-    5 mm of c_z, where it started 24.5 mm above it, and the whole walk's COG height error is 8.7
+    5 mm of c_z, where it started 24.5 mm above it, and the whole walk's COG height error is 9.4
     mm RMS (measured, seed 0)."""
     recording = np.load(patents_run[1] / "recording.npz")
     start = int(np.searchsorted(recording["t_s"], INITIAL_REST_S))
@@ -100,8 +100,8 @@ def test_the_patents_experiment_crouches_to_its_walking_height_before_the_first_
 
 @pytest.mark.parametrize("seed", [1, 2, 3, 4])
 def test_the_patents_experiment_meets_its_bounds_at_other_seeds(seed: int, tmp_path: Path) -> None:
-    """The sensor noise and the plant's random draws of seeds 1-4: COG RMS 12.0, 9.2, 9.2, 14.5
-    mm and slip 5.5, 5.2, 5.4, 5.1 mm (measured); up to 20.2 mm and 23.9 mm before the planned
+    """The sensor noise and the plant's random draws of seeds 1-4: COG RMS 11.3, 8.7, 8.7, 12.5
+    mm and slip 4.9, 2.9, 2.8, 4.9 mm (measured); up to 20.2 mm and 23.9 mm before the planned
     angular momentum."""
     m = run_trial(TrialConfig(scenario="walk", gait=GaitParameters(), seed=seed), tmp_path).metrics
     assert not m["fell"], f"fell at {m['fall_time_s']} s: {m['fall_reason']}"
@@ -124,7 +124,7 @@ def test_the_patents_gait_walks_with_every_sensor_five_ms_late(tmp_path: Path) -
     """Encoders, load cells and the rest read 5 ms late (the campaign's largest delay), 2
     strides. It fell at 6.3 s while the dependent joints were damped at 60 N·m·s/rad each: the
     unloading rear foot's ankle_x then swung between its torque limits at 40 Hz
-    (`controller.inner_loop.dependent_damping`); now COG RMS 10.6 mm, slip 4.6 mm (measured)."""
+    (`controller.inner_loop.dependent_damping`); now COG RMS 11.8 mm, slip 3.2 mm (measured)."""
     config = TrialConfig(
         scenario="walk",
         gait=GaitParameters(strides=2),
@@ -140,10 +140,10 @@ def test_the_patents_gait_walks_with_every_sensor_five_ms_late(tmp_path: Path) -
 # The corners of T_step 0.7-1.4 s, step 0.2-0.55 m, A 0.22-0.40 m, h_z 0.04-0.10 m that fall,
 # with what was measured (fall time, strides completed of 2; 2026-12-25).
 FALLS = {
-    (0.7, 0.55, 0.22, 0.04): "falls at 4.2 s (0 strides)",
+    (0.7, 0.55, 0.22, 0.04): "falls at 4.3 s (0 strides)",
     (0.7, 0.55, 0.22, 0.10): "falls at 4.1 s (0 strides)",
     (0.7, 0.55, 0.40, 0.04): "falls at 4.4 s (0 strides)",
-    (0.7, 0.55, 0.40, 0.10): "falls at 4.1 s (0 strides)",
+    (0.7, 0.55, 0.40, 0.10): "falls at 4.2 s (0 strides)",
     (1.4, 0.55, 0.22, 0.04): "falls at 4.6 s (0 strides)",
     (1.4, 0.55, 0.22, 0.10): "falls at 4.6 s (0 strides)",
     (1.4, 0.55, 0.40, 0.04): "falls at 4.4 s (0 strides)",
