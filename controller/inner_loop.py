@@ -225,9 +225,10 @@ def dependent_damping(
     tau = np.zeros(N_JOINTS)
     part = basis.partition
     if part.dependent:
+        columns = part.dependent_columns[N_BASE:]
         wanted = joint_velocity_demand[part.dependent_joints]
-        measured = v[part.dependent_columns[N_BASE:]]
-        inertia = np.diag(kin.mass_matrix)[part.dependent_columns[N_BASE:]]
+        measured = v[columns]
+        inertia = kin.mass_matrix[columns, columns]
         damping = np.minimum(
             gains.dependent_damping_nms, gains.dependent_damping_rate_per_s * inertia
         )
